@@ -34,6 +34,7 @@ from .receipt import (
     place_name,
     treasure,
 )
+from .resolve import resolve_rule
 from .rules import (
     EXPIRY_RULES,
     MERGE_RULES,
@@ -139,6 +140,8 @@ __all__ = [
     "profile_names",
     "treasure",
 ]
+__all__ += ["resolve_rule"]
+
 __all__ += [  # serial
     "DecodeError",
     "action_from_dict",

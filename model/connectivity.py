@@ -36,11 +36,23 @@ def connectivity_graph(positions: Sequence[Sequence[float]], sensing_range: floa
     for i in range(n):
         xi, yi = positions[i][0], positions[i][1]
         for j in range(i + 1, n):
-            dx, dy = xi - positions[j][0], yi - positions[j][1]
-            d = math.sqrt(dx * dx + dy * dy)
-            if 0 < d < sensing_range:
+            if linked(xi, yi, positions[j][0], positions[j][1], sensing_range):
                 g.add_edge(i, j)
     return g
+
+
+def linked(xi: float, yi: float, xj: float, yj: float, sensing_range: float) -> bool:
+    """Check Connectivity for one pair: distance strictly between 0 and the range.
+
+    Plain arithmetic on floats, so the compiled engine compiles this very function.
+
+    >>> linked(0.0, 0.0, 0.3, 0.4, 0.5), linked(0.0, 0.0, 0.3, 0.4, 0.6), linked(1.0, 1.0, 1.0, 1.0, 9.0)
+    (False, True, False)
+    """
+    dx = xi - xj
+    dy = yi - yj
+    d = math.sqrt(dx * dx + dy * dy)
+    return 0 < d < sensing_range
 
 
 def imposed_graph(n: int, links: Iterable[tuple[int, int]]) -> nx.Graph:

@@ -14,6 +14,7 @@ from .ops import Ops
 from .receipt import COLLECTION, NO_PLACE, Receipt, Schedule, TaskType, charger, treasure
 
 if TYPE_CHECKING:
+    from .rules import ExpiryRule, MergeRule
     from .system import Params
 
 
@@ -152,3 +153,42 @@ def drain(
     died = e <= 0
     dead = Receipt(TaskType.DEAD, NO_PLACE, own.robot_id, NO_PLACE, now, own.priority, own.distance)
     return ops.ite(died, dead, own), e, died
+
+
+def heartbeat(ops: Ops, own: Receipt, now: Any, distance: Any) -> Receipt:
+    """The owner re-stamps its receipt: timestamp ``now``, its distance to its target."""
+    del ops  # nothing to decide: the heartbeat always writes
+    return Receipt(
+        own.task, own.location, own.robot_id, own.prev_location, now, own.priority, distance
+    )
+
+
+def expire_schedule(
+    ops: Ops, rule: ExpiryRule, schedule: Schedule, i: int, now: Any, threshold: Any
+) -> Schedule:
+    """Check Expiration on robot ``i``'s schedule: every peer's receipt through ``rule``.
+
+    A robot never expires its own receipt.
+    """
+    return Schedule(
+        tuple(r if k == i else rule.expire(ops, r, now, threshold) for k, r in enumerate(schedule))
+    )
+
+
+def exchange(
+    ops: Ops,
+    rule: MergeRule,
+    a: Schedule,
+    b: Schedule,
+    alive_i: Any,
+    i: int,
+    j: int,
+    now: Any,
+) -> tuple[Schedule, Schedule]:
+    """Robot ``i`` (holding ``a``) merges with neighbour ``j`` (holding ``b``).
+
+    A dead robot starts no merges: the schedules stay as they were (others still
+    merge with it on their own turns).
+    """
+    new_a, new_b = rule.merge(ops, a, b, i, j, now)
+    return ops.ite(alive_i, (new_a, new_b), (a, b))

@@ -18,6 +18,7 @@ from enum import IntEnum
 from typing import Any
 
 from .errors import InvalidScheduleError
+from .ops import PY, Ops
 
 
 class TaskType(IntEnum):
@@ -207,7 +208,13 @@ def initial_schedule(n: int) -> Schedule:
     return Schedule(tuple(idle_receipt(k) for k in range(n)))
 
 
-def movement_target(receipt: Receipt) -> int:
+def target_place(ops: Ops, receipt: Receipt) -> Any:
     """Where the owner of ``receipt`` drives this iteration: its task location while it
-    travels, ``NO_PLACE`` (stand still) otherwise."""
-    return receipt.location if receipt.task in TRAVEL_TASKS else NO_PLACE
+    travels, ``NO_PLACE`` (stand still) otherwise (written against ``ops``)."""
+    travelling = ops.or_(*(receipt.task == t for t in TRAVEL_TASKS))
+    return ops.ite(travelling, receipt.location, NO_PLACE)
+
+
+def movement_target(receipt: Receipt) -> int:
+    """:func:`target_place` on Python values."""
+    return int(target_place(PY, receipt))

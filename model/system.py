@@ -287,8 +287,7 @@ class Model:
             case Act(robot=i):
                 return self._act(state, i)
             case Heartbeat(robot=i, distance=d):
-                r = state.own(i)
-                fresh = Receipt(r.task, r.location, i, r.prev_location, state.clock, r.priority, d)
+                fresh = machine.heartbeat(PY, state.own(i), state.clock, d)
                 return _with_own(state, i, fresh)
             case Silence(robot=i):
                 robots = list(state.robots)
@@ -316,20 +315,20 @@ class Model:
         if threshold is None:
             return state
         sched = state.robots[i].schedule
-        rule = self.profile.expiry.expire
-        now = state.clock
-        new = tuple(r if k == i else rule(PY, r, now, threshold) for k, r in enumerate(sched))
-        if new == sched.receipts:
+        new = machine.expire_schedule(PY, self.profile.expiry, sched, i, state.clock, threshold)
+        if new == sched:
             return state
-        return _with_robot(state, i, _replace_robot(state.robots[i], schedule=Schedule(new)))
+        return _with_robot(state, i, _replace_robot(state.robots[i], schedule=new))
 
     def _exchange(self, state: State, i: int, j: int) -> State:
         if i == j or not state.linked(i, j):
             raise ActionNotEnabled(f"Exchange({i}, {j}): robots {i} and {j} are not linked")
-        if not state.robots[i].alive:
-            return state  # a dead robot starts no merges (others still merge with it)
         ri, rj = state.robots[i], state.robots[j]
-        a, b = self.profile.merge.merge(PY, ri.schedule, rj.schedule, i, j, state.clock)
+        a, b = machine.exchange(
+            PY, self.profile.merge, ri.schedule, rj.schedule, ri.alive, i, j, state.clock
+        )
+        if a is ri.schedule and b is rj.schedule:
+            return state
         robots = list(state.robots)
         robots[i] = _replace_robot(ri, schedule=a)
         robots[j] = _replace_robot(rj, schedule=b)

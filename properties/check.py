@@ -14,7 +14,6 @@ response property whose witnesses never fired) or ``unknown`` (the budget ran ou
 
 from __future__ import annotations
 
-import importlib
 import json
 import time
 from collections.abc import Sequence
@@ -23,9 +22,7 @@ from importlib import resources
 from typing import Any, Literal
 
 from mrtm.model import (
-    EXPIRY_RULES,
     Action,
-    ConfigError,
     Exchange,
     MergeRule,
     Model,
@@ -34,9 +31,9 @@ from mrtm.model import (
     Schedule,
     State,
     UnknownNameError,
-    get_profile,
     profile_names,
     receipt_to_dict,
+    resolve_rule,
     state_digest,
 )
 
@@ -109,28 +106,10 @@ class Report:
 def resolve_target(target: str | Profile | MergeRule) -> Profile:
     """A built-in profile name, ``module:attr`` (a Profile or MergeRule), or the object.
 
-    A :class:`MergeRule` alone is checked with the ``sound`` expiry rule.
+    A :class:`MergeRule` alone is checked with the ``sound`` expiry rule
+    (:func:`mrtm.model.resolve_rule`).
     """
-    if isinstance(target, Profile):
-        return target
-    if isinstance(target, MergeRule):
-        return Profile(target.name, EXPIRY_RULES["sound"], target, target.doc)
-    if ":" not in target:
-        return get_profile(target)
-    mod_name, _, attr = target.partition(":")
-    try:
-        module = importlib.import_module(mod_name)
-    except ImportError as exc:
-        raise ConfigError(f"cannot import rule module {mod_name!r}: {exc}") from None
-    if not hasattr(module, attr):
-        names = [k for k, v in vars(module).items() if isinstance(v, Profile | MergeRule)]
-        raise UnknownNameError(f"rule in {mod_name}", attr, names)
-    obj = getattr(module, attr)
-    if not isinstance(obj, Profile | MergeRule):
-        raise ConfigError(
-            f"{target} is a {type(obj).__name__}; a rule must be a mrtm.model.Profile or MergeRule"
-        )
-    return resolve_target(obj)
+    return resolve_rule(target)
 
 
 # -------------------------------------------------------------------- manifest

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 from mrtm.model import ConfigError, Params, Profile, get_profile
@@ -18,7 +18,9 @@ MAX_ROBOTS = 84
 class SimConfig:
     """One simulator run: protocol profile, world size, seed.
 
-    ``expiration=None`` switches expiry off.  Every field is validated; a bad value
+    ``expiration=None`` switches expiry off.  ``rule``, when given, is the protocol
+    (any :class:`~mrtm.model.Profile`, e.g. a user's rule) and ``profile`` is only
+    its label.  Every field is validated; a bad value
     raises :class:`~mrtm.model.ConfigError` (or ``UnknownNameError`` for the profile)
     with a one-line message.
 
@@ -42,9 +44,15 @@ class SimConfig:
     iterations: int = 10_000
     seed: int = 101
     initial_energy: float = 50.0
+    rule: Profile | None = None
 
     def __post_init__(self) -> None:
-        get_profile(self.profile)
+        if self.rule is None:
+            get_profile(self.profile)
+        elif not isinstance(self.rule, Profile):
+            raise ConfigError(f"rule must be a mrtm.model.Profile, got {type(self.rule).__name__}")
+        elif not isinstance(self.profile, str) or not self.profile:
+            raise ConfigError("a config with a rule needs a non-empty profile label")
         if not _is_int(self.n_robots) or not 1 <= self.n_robots <= MAX_ROBOTS:
             raise ConfigError(f"n_robots must be 1..{MAX_ROBOTS}, got {self.n_robots!r}")
         if not _is_int(self.n_treasures) or not 1 <= self.n_treasures <= 5:
@@ -78,14 +86,15 @@ class SimConfig:
 
     @property
     def protocol(self) -> Profile:
-        return get_profile(self.profile)
+        return self.rule if self.rule is not None else get_profile(self.profile)
 
     @property
     def layout(self) -> Layout:
         return Layout.authors(self.n_treasures)
 
     def to_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        """The fields as JSON-ready data; a rule object is named by its label."""
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "rule"}
 
 
 def _is_int(x: object) -> bool:

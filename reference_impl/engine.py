@@ -1,328 +1,116 @@
-"""A compiled engine for long runs: the model-driven simulator's loop, in numba.
+"""The compiled engine: the model-driven simulator's loop in numba, around derived rules.
 
-The protocol's one definition is :mod:`mrtm.model`; this module is a *second
-rendering* of the same rules for speed (about a thousand times faster than
-stepping the model), and ``tests/test_engine.py`` proves that it gives identical
-results: the same own task for every robot at every iteration, the same metrics
-and energies, and a final state equal (``==``) to the model-driven simulator's,
-for every profile, on the paper's configurations and on generated ones.  A
-change to a rule in ``model/`` that is not made here too fails those tests.
+Nothing here decides anything about the protocol.  The rules come compiled from
+their one definition in :mod:`mrtm.model` (:mod:`~mrtm.reference_impl.kernels`
+passes them in as ``expire``, ``merge``, ``turn`` and ``heartbeat``), the physics
+from :mod:`~mrtm.reference_impl.physics`, the link test from
+:func:`mrtm.model.connectivity.linked`.  What remains is the authors' iteration
+order (:func:`mrtm.model.iteration_steps`) and the authors' counters, which
+``tests/test_engine.py`` proves equal to the model-driven simulator's, step for step.
 
-Schedules are arrays: ``I[h, k, f]`` holds the integer field ``f`` (task,
-location, previous location, timestamp, priority) of holder ``h``'s receipt
-about robot ``k``; ``D[h, k]`` its distance.  Places use the model's codes.
+The loop runs a chunk of iterations and returns, so that the caller can show
+progress and stop on Ctrl-C between chunks with everything done so far kept.
 """
 
-from __future__ import annotations
+# ruff: noqa: F821  (expire, merge, turn, heartbeat: bound per rule, see run())
 
-import math
+from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
-F_TASK, F_LOC, F_PREV, F_TS, F_PRIO = 0, 1, 2, 3, 4
-IDLE, PICK, COLL, GOCH, CHRG, WAIT, DEAD = 0, 1, 2, 3, 4, 5, 6
-NO_PLACE, CHARGER_BASE, COLLECTION = -1, 100, 200
-PROFILE_IDS = {"printed": 0, "authors": 1, "sound": 2}
-WMAX = 2 * (0.016 / 0.11) * (0.2 / 0.016)
-DT = 0.033
+from mrtm.model import NO_PLACE, TaskType
+from mrtm.model.connectivity import linked as _linked_py
+
+from . import physics
+
+#: The link test of Check Connectivity, compiled from the model's definition.
+linked = njit(cache=True)(_linked_py)
+
+_GOCH = int(TaskType.GO_TO_RECHARGE)
+_WAIT = int(TaskType.WAIT_FOR_RECHARGING)
+_CHRG = int(TaskType.RECHARGING)
+_COLL = int(TaskType.GO_TO_COLLECTION)
+_IDLE = int(TaskType.IDLE)
+
+#: The authors' counters, in the order of ``metrics``.
+METRICS = ("dist", "goto", "wait", "recharging", "treasure")
 
 
 @njit(cache=True)
-def _copy(I, D, src_h, dst_h, k):
-    for f in range(5):
-        I[dst_h, k, f] = I[src_h, k, f]
-    D[dst_h, k] = D[src_h, k]
+def count(metrics, before, after):  # type: ignore[no-untyped-def]
+    """The authors' counters, read off the task change one ``Act`` made."""
+    if before == after:
+        if after == _GOCH:
+            metrics[1] += 1
+        elif after == _WAIT:
+            metrics[2] += 1
+        elif after == _CHRG:
+            metrics[3] += 1
+    elif before == _COLL and after == _IDLE:
+        metrics[4] += 1
 
 
 @njit(cache=True)
-def _set(I, D, h, k, task, loc, prev, ts, prio, dist):
-    I[h, k, F_TASK] = task
-    I[h, k, F_LOC] = loc
-    I[h, k, F_PREV] = prev
-    I[h, k, F_TS] = ts
-    I[h, k, F_PRIO] = prio
-    D[h, k] = dist
-
-
-# ------------------------------------------------------------------- expiry
-
-
-@njit(cache=True)
-def _expire(I, D, h, n, now, threshold, profile):
-    for k in range(n):
-        if k == h or I[h, k, F_PRIO] <= 0:
-            continue
-        ts = I[h, k, F_TS]
-        if profile == 0:
-            if ts - now > threshold:
-                _set(I, D, h, k, IDLE, NO_PLACE, NO_PLACE, now, 0, 0.0)
-        elif profile == 1:
-            if abs(ts - now) > threshold:
-                _set(I, D, h, k, IDLE, NO_PLACE, NO_PLACE, -1, 0, 0.0)
-        elif now - ts > threshold:
-            _set(I, D, h, k, IDLE, NO_PLACE, NO_PLACE, ts, 0, 0.0)
-
-
-# ------------------------------------------------------------------- merges
-
-
-@njit(cache=True)
-def _merge_authors(I, D, i, j, n, now):
-    for k in range(n):
-        pa, pb = I[i, k, F_PRIO], I[j, k, F_PRIO]
-        if pa == 0:
-            if pb >= 1:
-                _copy(I, D, j, i, k)
-        elif pb == 0:
-            if pa >= 1:
-                _copy(I, D, i, j, k)
-        elif I[i, k, F_TS] > I[j, k, F_TS]:
-            _copy(I, D, i, j, k)
-        else:
-            _copy(I, D, j, i, k)
-    tgt_a = np.empty(n, np.int64)
-    tgt_b = np.empty(n, np.int64)
-    for k in range(n):
-        tgt_a[k] = I[i, k, F_PREV] if I[i, k, F_TASK] == PICK else NO_PLACE
-        tgt_b[k] = I[j, k, F_PREV] if I[j, k, F_TASK] == PICK else NO_PLACE
-    rivals = np.empty(n, np.bool_)
-    for e in range(n):
-        cur = tgt_a[e]
-        if cur == NO_PLACE:
-            continue
-        de = D[i, e]
-        for f in range(n):
-            rivals[f] = tgt_b[f] == cur
-        for f in range(n):
-            if f == e or not rivals[f]:
-                continue
-            loser = e if de > D[j, f] else f
-            _set(I, D, i, loser, IDLE, NO_PLACE, NO_PLACE, now, 1, 0.0)
-            _set(I, D, j, loser, IDLE, NO_PLACE, NO_PLACE, now, 1, 0.0)
-            tgt_a[loser] = NO_PLACE
-            tgt_b[loser] = NO_PLACE
-
-
-@njit(cache=True)
-def _closest_printed(I, D, h, n, now):
-    lose = np.zeros(n, np.bool_)
-    for e in range(n):
-        if I[h, e, F_TASK] != PICK:
-            continue
-        for f in range(n):
-            if f == e or I[h, f, F_TASK] != PICK or I[h, f, F_PREV] != I[h, e, F_PREV]:
-                continue
-            if D[h, f] < D[h, e] or (D[h, f] == D[h, e] and f < e):
-                lose[e] = True
-    for e in range(n):
-        if lose[e]:
-            _set(I, D, h, e, IDLE, NO_PLACE, NO_PLACE, now, 1, 0.0)
-
-
-@njit(cache=True)
-def _merge_printed(I, D, i, j, n, now):
-    for k in range(n):
-        pa, pb = I[i, k, F_PRIO], I[j, k, F_PRIO]
-        if pa > pb:
-            _copy(I, D, i, j, k)
-        elif pa < pb:
-            _copy(I, D, j, i, k)
-        elif I[i, k, F_TS] < I[j, k, F_TS]:
-            _copy(I, D, j, i, k)
-    _closest_printed(I, D, i, n, now)
-    _closest_printed(I, D, j, n, now)
-
-
-@njit(cache=True)
-def _sound_newer(I, D, hx, hy, k):
-    """Is holder hx's receipt of k above holder hy's in the sound total order?"""
-    if I[hx, k, F_TS] != I[hy, k, F_TS]:
-        return I[hx, k, F_TS] > I[hy, k, F_TS]
-    ex, ey = I[hx, k, F_PRIO] == 0, I[hy, k, F_PRIO] == 0
-    if ex != ey:
-        return ex
-    for f in (F_TASK, F_LOC, F_PREV):
-        if I[hx, k, f] != I[hy, k, f]:
-            return I[hx, k, f] > I[hy, k, f]
-    return D[hx, k] > D[hy, k]
-
-
-@njit(cache=True)
-def _beaten(I, D, h, e, n):
-    if I[h, e, F_TASK] != PICK:
+def arrives(x, y, place, places, radius):  # type: ignore[no-untyped-def]
+    """Is a robot at ``(x, y)`` strictly within ``radius`` of ``place``?"""
+    if place == NO_PLACE:
         return False
-    for f in range(n):
-        if f == e or I[h, f, F_TASK] != PICK or I[h, f, F_PREV] != I[h, e, F_PREV]:
-            continue
-        if D[h, f] < D[h, e] or (D[h, f] == D[h, e] and f < e):
-            return True
-    return False
+    return physics.distance(x, y, places[place, 0], places[place, 1]) < radius
 
 
 @njit(cache=True)
-def _merge_sound(I, D, i, j, n, now):
-    for k in range(n):
-        if k == i:
-            _copy(I, D, i, j, k)
-        elif k == j:
-            _copy(I, D, j, i, k)
-        elif _sound_newer(I, D, j, i, k):
-            _copy(I, D, j, i, k)
-        else:
-            _copy(I, D, i, j, k)
-    for p in (i, j):
-        if _beaten(I, D, i, p, n):
-            _set(I, D, i, p, IDLE, NO_PLACE, NO_PLACE, now, 1, 0.0)
-            _copy(I, D, i, j, p)
+def target_distance(x, y, place, places):  # type: ignore[no-untyped-def]
+    """Distance to ``place`` for the heartbeat; 0 without one."""
+    if place == NO_PLACE:
+        return 0.0
+    return physics.distance(x, y, places[place, 0], places[place, 1])
 
 
-# ------------------------------------------------------------- world helpers
-
-
-@njit(cache=True)
-def _place_xy(place, treasures, chargers, collection):
-    if place == COLLECTION:
-        return collection[0], collection[1]
-    if place >= CHARGER_BASE:
-        return chargers[place - CHARGER_BASE, 0], chargers[place - CHARGER_BASE, 1]
-    return treasures[place, 0], treasures[place, 1]
-
-
-@njit(cache=True)
-def _charger_free(I, n, place):
-    for k in range(n):
-        if I[k, k, F_TASK] == CHRG and I[k, k, F_LOC] == place:
-            return False
-    return True
-
-
-@njit(cache=True)
-def _act(
-    I, D, E, carrying, arrived_flags, alive, i, n, now, n_treasures, n_chargers, low, high, delta
-):
-    arrived = arrived_flags[i]
-    arrived_flags[i] = False
-    task = I[i, i, F_TASK]
-    if not alive[i] or task == DEAD:
-        return
-    loc = I[i, i, F_LOC]
-    if task == IDLE:
-        if E[i] < low:
-            counts = np.zeros(n_chargers, np.int64)
-            for k in range(n):
-                t = I[i, k, F_TASK]
-                if t == GOCH or t == CHRG or t == WAIT:
-                    c = I[i, k, F_LOC] - CHARGER_BASE
-                    if 0 <= c < n_chargers:
-                        counts[c] += 1
-            best = 0
-            for c in range(n_chargers):
-                if counts[c] < counts[best]:
-                    best = c
-            place = CHARGER_BASE + best
-            _set_own(I, i, GOCH, place, place, now)
-        else:
-            for t in range(n_treasures):
-                taken = False
-                for k in range(n):
-                    if I[i, k, F_TASK] == PICK and I[i, k, F_PREV] == t:
-                        taken = True
-                        break
-                if not taken:
-                    _set_own(I, i, PICK, t, t, now)
-                    break
-    elif task == PICK:
-        if arrived:
-            _set_own(I, i, COLL, COLLECTION, I[i, i, F_PREV], now)
-            carrying[i] = True
-    elif task == COLL:
-        if arrived:
-            _set_own(I, i, IDLE, NO_PLACE, NO_PLACE, now)
-            carrying[i] = False
-    elif task == GOCH:
-        if arrived:
-            nxt = CHRG if _charger_free(I, n, loc) else WAIT
-            _set_own(I, i, nxt, loc, loc, now)
-    elif task == WAIT:
-        if _charger_free(I, n, loc):
-            _set_own(I, i, CHRG, loc, loc, now)
-    elif task == CHRG:
-        E[i] = E[i] + delta
-        if E[i] > high:
-            _set_own(I, i, IDLE, NO_PLACE, NO_PLACE, now)
-
-
-@njit(cache=True)
-def _set_own(I, i, task, loc, prev, now):
-    # priority and distance stay: the owner rewrites its receipt in place
-    I[i, i, F_TASK] = task
-    I[i, i, F_LOC] = loc
-    I[i, i, F_PREV] = prev
-    I[i, i, F_TS] = now
-
-
-# --------------------------------------------------------------------- loop
-
-
-@njit(cache=True)
-def run_kernel(
+def run(
     poses,
     I,
     D,
     E,
-    carrying,
-    alive,
-    clock0,
-    iterations,
-    profile,
+    C,
+    A,
+    R,
+    prev,
+    links,
+    metrics,
+    own_log,
+    pose_log,
+    it0,
+    it1,
     threshold,
     sense,
-    n_treasures,
-    treasures,
-    chargers,
-    collection,
-    arrival,
-    low,
-    high,
-    alpha,
-    beta,
-    gamma,
-    delta,
+    places,
+    radius,
     imposed,
     record_every,
-):
-    """Run ``iterations`` iterations in place; returns (own tasks, metrics, pose log, links).
+):  # type: ignore[no-untyped-def]
+    """Iterations ``it0 .. it1-1`` in place (the clock is the iteration number).
 
-    ``threshold < 0`` switches expiry off.  ``imposed`` is an (L, n, n) link
-    schedule (L = 0: links come from the sensing range; past L the last row holds).
+    Not compiled here: :func:`mrtm.reference_impl.kernels.compile_profile` compiles
+    this loop once per rule, with ``expire``, ``merge``, ``turn`` and ``heartbeat``
+    bound to that rule's kernels (so numba inlines them and caches the result per rule).
+
+    ``threshold < 0``: expiry off.  ``imposed`` is an (L, n, n) link schedule (L = 0:
+    links from the sensing range; past L the last row holds).  ``own_log[it]``
+    receives each robot's own task at the start of iteration ``it``; ``pose_log``
+    the poses every ``record_every`` iterations.
     """
     n = poses.shape[1]
-    n_chargers = chargers.shape[0]
-    own = np.empty((iterations + 1, n), np.int8)
-    metrics = np.zeros(5)  # dist, goto, wait, recharging, treasure
-    n_log = iterations // record_every + 1 if record_every > 0 else 0
-    log = np.zeros((n_log, 3, n))
-    arrived = np.zeros(n, np.bool_)
-    prev_x = poses[0].copy()
-    prev_y = poses[1].copy()
-    travelled = np.zeros(n)
-    tx = np.zeros(n)
-    ty = np.zeros(n)
-    links = np.zeros((n, n), np.bool_)
-    for it in range(iterations):
-        now = clock0 + it
+    step = np.zeros(n)
+    tx = np.empty(n)
+    ty = np.empty(n)
+    for it in range(it0, it1):
+        now = it
         for i in range(n):
-            own[it, i] = I[i, i, F_TASK]
+            own_log[it, i] = I[i, i, 0]
         if record_every > 0 and it % record_every == 0:
-            log[it // record_every] = poses
-        total = 0.0
-        for i in range(n):
-            dx = poses[0, i] - prev_x[i]
-            dy = poses[1, i] - prev_y[i]
-            travelled[i] = math.sqrt(dx * dx + dy * dy)
-            total += travelled[i]
-        metrics[0] += total
+            pose_log[it // record_every] = poses
+        metrics[0] += physics.travelled(prev[0], prev[1], poses, step)
         if imposed.shape[0] > 0:
             row = min(it, imposed.shape[0] - 1)
             for a in range(n):
@@ -332,106 +120,28 @@ def run_kernel(
             for a in range(n):
                 links[a, a] = False
                 for b in range(a + 1, n):
-                    dx = poses[0, a] - poses[0, b]
-                    dy = poses[1, a] - poses[1, b]
-                    d = math.sqrt(dx * dx + dy * dy)
-                    links[a, b] = links[b, a] = 0.0 < d < sense
+                    ok = linked(poses[0, a], poses[1, a], poses[0, b], poses[1, b], sense)
+                    links[a, b] = ok
+                    links[b, a] = ok
         if threshold >= 0:
             for h in range(n):
-                _expire(I, D, h, n, now, threshold, profile)
+                expire(I, D, h, now, threshold)
         for i in range(n):
             tx[i] = poses[0, i]
             ty[i] = poses[1, i]
         for i in range(n):
-            loc = I[i, i, F_LOC]
-            if loc != NO_PLACE:
-                px, py = _place_xy(loc, treasures, chargers, collection)
-                dx = poses[0, i] - px
-                dy = poses[1, i] - py
-                if math.sqrt(dx * dx + dy * dy) < arrival:
-                    arrived[i] = True
-            if alive[i]:
-                for j in range(n):
-                    if links[i, j]:
-                        if profile == 0:
-                            _merge_printed(I, D, i, j, n, now)
-                        elif profile == 1:
-                            _merge_authors(I, D, i, j, n, now)
-                        else:
-                            _merge_sound(I, D, i, j, n, now)
-            # energy loss and the death check
-            e = E[i] - (alpha + beta * travelled[i] + gamma * (1.0 if carrying[i] else 0.0))
-            if e < 0:
-                e = 0.0
-            E[i] = e
-            if e <= 0:
-                _set_own(I, i, DEAD, NO_PLACE, NO_PLACE, now)
-                alive[i] = False
-            before = I[i, i, F_TASK]
-            _act(
-                I,
-                D,
-                E,
-                carrying,
-                arrived,
-                alive,
-                i,
-                n,
-                now,
-                n_treasures,
-                n_chargers,
-                low,
-                high,
-                delta,
-            )
-            after = I[i, i, F_TASK]
-            if before == after:
-                if after == GOCH:
-                    metrics[1] += 1
-                elif after == WAIT:
-                    metrics[2] += 1
-                elif after == CHRG:
-                    metrics[3] += 1
-            elif before == COLL and after == IDLE:
-                metrics[4] += 1
-            dist = 0.0
-            if after == PICK or after == COLL or after == GOCH:
-                px, py = _place_xy(I[i, i, F_LOC], treasures, chargers, collection)
-                tx[i] = px
-                ty[i] = py
-                dx = poses[0, i] - px
-                dy = poses[1, i] - py
-                dist = math.sqrt(dx * dx + dy * dy)
-            I[i, i, F_TS] = now
-            D[i, i] = dist
+            if arrives(poses[0, i], poses[1, i], I[i, i, 1], places, radius):
+                R[i] = True
+            for j in range(n):
+                if links[i, j]:
+                    merge(I, D, A, i, j, now)
+            before, after, target = turn(I, D, E, C, A, R, i, now, step[i])
+            count(metrics, before, after)
+            if target != NO_PLACE:
+                tx[i] = places[target, 0]
+                ty[i] = places[target, 1]
+            heartbeat(I, D, i, now, target_distance(poses[0, i], poses[1, i], target, places))
         for i in range(n):
-            prev_x[i] = poses[0, i]
-            prev_y[i] = poses[1, i]
-        _move(poses, tx, ty, n)
-    for i in range(n):
-        own[iterations, i] = I[i, i, F_TASK]
-    if record_every > 0 and iterations % record_every == 0:
-        log[iterations // record_every] = poses
-    return own, metrics, log, links
-
-
-@njit(cache=True)
-def _move(poses, tx, ty, n):
-    # The CLF position controller, Robotarium's clipping and forward Euler, in the
-    # same operation order as the numpy reference (world.py): bit-identical results.
-    for i in range(n):
-        ex = tx[i] - poses[0, i]
-        ey = ty[i] - poses[1, i]
-        bearing = np.arctan2(ey, ex)
-        d = math.sqrt(ex * ex + ey * ey)
-        v = 0.8 * d * np.cos(bearing - poses[2, i])
-        w = 3.0 * d * np.sin(bearing - poses[2, i])
-        if abs(v) > 0.2:
-            v = 0.2 * np.sign(v)
-        if abs(w) > WMAX:
-            w = WMAX * np.sign(w)
-        th = poses[2, i]
-        poses[0, i] = poses[0, i] + DT * np.cos(th) * v
-        poses[1, i] = poses[1, i] + DT * np.sin(th) * v
-        th = th + DT * w
-        poses[2, i] = np.arctan2(np.sin(th), np.cos(th))
+            prev[0, i] = poses[0, i]
+            prev[1, i] = poses[1, i]
+        physics.drive(poses, tx, ty)

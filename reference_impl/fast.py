@@ -1,15 +1,26 @@
 """Long runs through the compiled engine, with the same inputs and outputs as
-:func:`mrtm.reference_impl.sim.simulate_model` (``tests/test_engine.py`` proves them equal)."""
+:func:`mrtm.reference_impl.sim.simulate_model` (``tests/test_engine.py`` proves them equal).
+
+Any profile runs here: its rules are compiled from their definition in
+:mod:`mrtm.model` (:mod:`~mrtm.reference_impl.kernels`); a rule the compiler cannot
+follow raises :class:`~mrtm.model.codegen.UncompilableRule` naming the construct,
+and only an explicit ``engine="model"`` runs it in the model-driven simulator.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
-from mrtm.model import Receipt, RobotState, Schedule, State, TaskType, normalize_links
+from mrtm.model import Model, Receipt, RobotState, Schedule, State, TaskType, normalize_links
 
-from . import engine
+from . import engine, kernels
 from .config import SimConfig
-from .sim import METRICS, LinkSchedule, RunResult, simulate_model, start_poses
+from .sim import LinkSchedule, RunResult, place_table, start_poses
+
+#: Iterations per call into the engine: progress and Ctrl-C are handled in between.
+CHUNK = 2_000
 
 
 def _arrays(state: State) -> tuple[np.ndarray, np.ndarray]:
@@ -29,6 +40,7 @@ def _state(
     energy: np.ndarray,
     carrying: np.ndarray,
     alive: np.ndarray,
+    arrived: np.ndarray,
     clock: int,
     links: np.ndarray,
 ) -> State:
@@ -48,7 +60,13 @@ def _state(
             for k in range(n)
         )
         robots.append(
-            RobotState(Schedule(receipts), float(energy[h]), bool(carrying[h]), bool(alive[h]))
+            RobotState(
+                Schedule(receipts),
+                float(energy[h]),
+                bool(carrying[h]),
+                bool(alive[h]),
+                bool(arrived[h]),
+            )
         )
     pairs = [(a, b) for a in range(n) for b in range(a + 1, n) if links[a, b]]
     return State(tuple(robots), clock, normalize_links(n, pairs))
@@ -65,63 +83,79 @@ def _imposed(n: int, schedule: LinkSchedule | None) -> np.ndarray:
 
 
 def simulate_fast(
-    config: SimConfig, link_schedule: LinkSchedule | None = None, record_every: int = 0
+    config: SimConfig,
+    link_schedule: LinkSchedule | None = None,
+    record_every: int = 0,
+    progress: Callable[[int], None] | None = None,
 ) -> RunResult:
-    """One run in the compiled engine.  ``record_every=k`` keeps the poses every k iterations."""
-    from mrtm.model import PROFILES, Model
+    """One run in the compiled engine.  ``record_every=k`` keeps the poses every k iterations.
 
-    # The engine compiles only printed/authors/sound; any other rule runs in simulate_model.
-    if config.profile not in engine.PROFILE_IDS or config.protocol is not PROFILES.get(
-        config.profile
-    ):
-        result = simulate_model(config, link_schedule, record=record_every > 0)
-        if result.poses is not None:
-            result.poses = result.poses[::record_every]
-        return result
+    ``progress(done)`` is called after every chunk of iterations.
 
-    model = Model(config.params, config.protocol)
-    state = model.init_state()
-    ints, dists = _arrays(state)
+    Raises
+    ------
+    UncompilableRule
+        If the profile's rules cannot be compiled (run them with ``simulate_model``).
+    """
     p = config.params
-    layout = config.layout
+    compiled = kernels.compile_profile(config.protocol, p)
+    model = Model(p, config.protocol)
+    state = model.init_state()
+    n = config.n_robots
+    ints, dists = _arrays(state)
     energy = np.array([r.energy for r in state.robots])
-    carrying = np.zeros(config.n_robots, np.bool_)
-    alive = np.ones(config.n_robots, np.bool_)
+    carrying = np.zeros(n, np.bool_)
+    alive = np.ones(n, np.bool_)
+    arrived = np.zeros(n, np.bool_)
     poses = np.ascontiguousarray(start_poses(config))
-    own, metrics, log, links = engine.run_kernel(
-        poses,
-        ints,
-        dists,
-        energy,
-        carrying,
-        alive,
-        0,
-        config.iterations,
-        engine.PROFILE_IDS[config.profile],
-        -1 if p.expiration is None else p.expiration,
-        float(config.sensing_range),
-        p.n_treasures,
-        np.array(layout.treasures, np.float64),
-        np.array(layout.chargers, np.float64),
-        np.array(layout.collection, np.float64),
-        layout.arrival,
-        p.low_energy,
-        p.high_energy,
-        p.alpha,
-        p.beta,
-        p.gamma,
-        p.delta,
-        _imposed(config.n_robots, link_schedule),
-        record_every,
-    )
-    final = _state(ints, dists, energy, carrying, alive, config.iterations, links)
-    if config.iterations == 0:
-        final = state
+    prev = poses[:2].copy()
+    links = np.zeros((n, n), np.bool_)
+    metrics = np.zeros(len(engine.METRICS))
+    iterations = config.iterations
+    own = np.empty((iterations + 1, n), np.int8)
+    n_log = iterations // record_every + 1 if record_every > 0 else 0
+    pose_log = np.zeros((n_log, 3, n))
+    imposed = _imposed(n, link_schedule)
+    places = place_table(config.layout)
+    threshold = -1 if p.expiration is None else p.expiration
+    for start in range(0, iterations, CHUNK):
+        stop = min(start + CHUNK, iterations)
+        compiled.run(
+            poses,
+            ints,
+            dists,
+            energy,
+            carrying,
+            alive,
+            arrived,
+            prev,
+            links,
+            metrics,
+            own,
+            pose_log,
+            start,
+            stop,
+            threshold,
+            float(config.sensing_range),
+            places,
+            config.layout.arrival,
+            imposed,
+            record_every,
+        )
+        if progress is not None:
+            progress(stop)
+    for i in range(n):
+        own[iterations, i] = ints[i, i, 0]
+    if record_every > 0 and iterations % record_every == 0:
+        pose_log[iterations // record_every] = poses
+    final = state
+    if iterations > 0:
+        final = _state(ints, dists, energy, carrying, alive, arrived, iterations, links)
     return RunResult(
         config,
-        {name: float(v) for name, v in zip(METRICS, metrics, strict=True)},
+        {name: float(v) for name, v in zip(engine.METRICS, metrics, strict=True)},
         [float(e) for e in energy],
         own,
         final,
-        log if record_every > 0 else None,
+        pose_log if record_every > 0 else None,
     )

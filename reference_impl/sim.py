@@ -11,7 +11,6 @@ world here is only geometry and bookkeeping; the protocol is
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -25,7 +24,6 @@ from mrtm.model import (
     Model,
     SetLinks,
     State,
-    TaskType,
     connectivity_graph,
     graph_links,
     iteration_steps,
@@ -33,7 +31,7 @@ from mrtm.model import (
 )
 from mrtm.model.receipt import CHARGER_BASE
 
-from . import world
+from . import engine, physics, world
 from .config import SimConfig
 
 #: An imposed link schedule: the link set of each iteration; past its end the last holds.
@@ -42,7 +40,7 @@ LinkSchedule = Sequence[Sequence[tuple[int, int]]]
 #: ``observe(pre, action, post)``: shown every small step of a run.
 Observer = Callable[[State, "Action", State], None]
 
-METRICS = ("dist", "goto", "wait", "recharging", "treasure")
+METRICS = engine.METRICS
 
 
 @dataclass
@@ -75,6 +73,18 @@ def place_xy(place: int, layout: world.Layout) -> tuple[float, float]:
     return layout.treasures[place]
 
 
+def place_table(layout: world.Layout) -> np.ndarray:
+    """Coordinates indexed by the model's place codes (rows of unused codes are NaN)."""
+    table = np.full((COLLECTION + 1, 2), np.nan)
+    for k, xy in enumerate(layout.treasures):
+        table[k] = xy
+    for k, xy in enumerate(layout.chargers):
+        table[CHARGER_BASE + k] = xy
+    table[COLLECTION] = layout.collection
+    assert NO_PLACE == -1  # never an index: the engine tests for it first
+    return table
+
+
 def start_poses(config: SimConfig) -> np.ndarray:
     """Initial poses after the authors' one zero-velocity ``robotarium.step()``."""
     return world.zero_velocity_step(world.initial_poses(config.n_robots, config.seed))
@@ -90,28 +100,29 @@ def links_at(
 
 
 class _World:
-    """The physical world's answers for one iteration (an ``mrtm.model.Environment``)."""
+    """The physical world's answers for one iteration (an ``mrtm.model.Environment``).
 
-    def __init__(self, layout: world.Layout, poses: np.ndarray, travelled: np.ndarray) -> None:
-        self.layout = layout
+    Geometry comes from the same compiled functions the engine calls.
+    """
+
+    def __init__(
+        self, places: np.ndarray, radius: float, poses: np.ndarray, travelled: np.ndarray
+    ) -> None:
+        self.places = places
+        self.radius = radius
         self.poses = poses
         self.dist = travelled
 
     def arrives(self, state: State, i: int) -> bool:
-        loc = state.own(i).location
-        if loc == NO_PLACE:
-            return False
         x, y = float(self.poses[0, i]), float(self.poses[1, i])
-        return _dist(x, y, place_xy(loc, self.layout)) < self.layout.arrival
+        return bool(engine.arrives(x, y, state.own(i).location, self.places, self.radius))
 
     def travelled(self, i: int) -> float:
         return float(self.dist[i])
 
     def target_distance(self, i: int, place: int) -> float:
-        if place == NO_PLACE:
-            return 0.0
         x, y = float(self.poses[0, i]), float(self.poses[1, i])
-        return _dist(x, y, place_xy(place, self.layout))
+        return float(engine.target_distance(x, y, place, self.places))
 
 
 def simulate_model(
@@ -133,40 +144,39 @@ def simulate_model(
     """
     model = Model(config.params, config.protocol)
     layout = config.layout
+    places = place_table(layout)
     n = config.n_robots
     silences = silences or {}
-    poses = start_poses(config)
-    prev = poses.copy()
+    poses = np.ascontiguousarray(start_poses(config))
+    prev = poses[:2].copy()
     state = model.init_state()
     own: list[list[int]] = []
-    metrics = dict.fromkeys(METRICS, 0.0)
+    metrics = np.zeros(len(METRICS))
+    step = np.zeros(n)
     pose_log: list[np.ndarray] | None = [] if record else None
     link_log: list[tuple[tuple[int, int], ...]] | None = [] if record else None
     for it in range(config.iterations):
         own.append([int(state.own(i).task) for i in range(n)])
         if pose_log is not None:
             pose_log.append(poses.copy())
-        travelled = world.step_lengths(prev[:2], poses[:2])
-        metrics["dist"] += float(np.sum(travelled))
-        env = _World(layout, poses, travelled)
-        targets = poses[:2].copy()
+        metrics[0] += physics.travelled(prev[0], prev[1], poses, step)
+        env = _World(places, layout.arrival, poses, step)
+        tx, ty = poses[0].copy(), poses[1].copy()
         links = links_at(config, poses, link_schedule, it)
         for action, after in iteration_steps(model, state, env, links, silences.get(it, ())):
             if observe is not None:
                 observe(state, action, after)
             if isinstance(action, Act):
                 i = action.robot
-                _count(metrics, state.own(i).task, after.own(i).task)
+                engine.count(metrics, int(state.own(i).task), int(after.own(i).task))
                 target = movement_target(after.own(i))
                 if target != NO_PLACE:
-                    targets[:, i] = place_xy(target, layout)
+                    tx[i], ty[i] = places[target]
             elif isinstance(action, SetLinks) and link_log is not None:
                 link_log.append(after.links)
             state = after
-        prev = poses
-        poses = world.unicycle_step(
-            poses, world.clip_velocities(world.clf_controller(poses, targets))
-        )
+        prev = poses[:2].copy()
+        physics.drive(poses, tx, ty)
         if progress is not None:
             progress(it + 1)
         if stop is not None and stop(it):
@@ -176,28 +186,10 @@ def simulate_model(
         pose_log.append(poses.copy())
     return RunResult(
         config,
-        metrics,
+        {name: float(v) for name, v in zip(METRICS, metrics, strict=True)},
         [r.energy for r in state.robots],
         np.array(own, dtype=np.int8),
         state,
         np.array(pose_log) if pose_log is not None else None,
         link_log,
     )
-
-
-def _dist(x: float, y: float, p: tuple[float, float]) -> float:
-    dx, dy = x - p[0], y - p[1]
-    return math.sqrt(dx * dx + dy * dy)
-
-
-def _count(metrics: dict[str, float], before: TaskType, after: TaskType) -> None:
-    """The authors' counters, read off the task change an ``Act`` made."""
-    if before == after:
-        if after == TaskType.GO_TO_RECHARGE:
-            metrics["goto"] += 1
-        elif after == TaskType.WAIT_FOR_RECHARGING:
-            metrics["wait"] += 1
-        elif after == TaskType.RECHARGING:
-            metrics["recharging"] += 1
-    elif before == TaskType.GO_TO_COLLECTION and after == TaskType.IDLE:
-        metrics["treasure"] += 1

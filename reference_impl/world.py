@@ -32,6 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from . import physics
+
 __all__ = [
     "ARENA_X",
     "ARENA_Y",
@@ -62,23 +64,12 @@ Point = tuple[float, float]
 ARENA_X: tuple[float, float] = (-1.6, 1.6)
 ARENA_Y: tuple[float, float] = (-1.0, 1.0)
 
-#: Simulator time step in seconds.
-TIME_STEP: float = 0.033
-
-_WHEEL_RADIUS = 0.016
-_ROBOT_DIAMETER = 0.11
-
-#: Linear speed limit of ``Robotarium.set_velocities`` (m/s).
-MAX_LINEAR_VELOCITY: float = 0.2
-#: Angular speed limit of ``Robotarium.set_velocities`` (rad/s).  Written in the
-#: simulator's own evaluation order, since a reordered product can differ in the last bit.
-MAX_ANGULAR_VELOCITY: float = (
-    2 * (_WHEEL_RADIUS / _ROBOT_DIAMETER) * (MAX_LINEAR_VELOCITY / _WHEEL_RADIUS)
-)
-
-#: Gains of ``create_clf_unicycle_position_controller()`` (its defaults).
-LINEAR_GAIN: float = 0.8
-ANGULAR_GAIN: float = 3.0
+#: Simulator time step, speed limits and controller gains live with the physics.
+TIME_STEP: float = physics.TIME_STEP
+MAX_LINEAR_VELOCITY: float = physics.MAX_LINEAR_VELOCITY
+MAX_ANGULAR_VELOCITY: float = physics.MAX_ANGULAR_VELOCITY
+LINEAR_GAIN: float = physics.LINEAR_GAIN
+ANGULAR_GAIN: float = physics.ANGULAR_GAIN
 
 #: A robot has arrived when its distance to the goal is strictly below this (metres).
 ARRIVAL_RADIUS: float = 0.1
@@ -227,7 +218,9 @@ def wrap_angles(theta: FloatArray) -> FloatArray:
     >>> bool(np.isclose(wrap_angles(np.array([3 * np.pi / 2]))[0], -np.pi / 2))
     True
     """
-    return np.arctan2(np.sin(theta), np.cos(theta))
+    theta = np.asarray(theta, dtype=np.float64)
+    flat = np.ascontiguousarray(theta).reshape(-1)
+    return physics.wrap_flat(flat).reshape(theta.shape)  # type: ignore[no-any-return]
 
 
 def clf_controller(
@@ -260,16 +253,17 @@ def clf_controller(
     """
     poses = np.asarray(poses, dtype=np.float64)
     targets = np.asarray(targets, dtype=np.float64)
-    ex = targets[..., 0, :] - poses[..., 0, :]
-    ey = targets[..., 1, :] - poses[..., 1, :]
-    bearing = np.arctan2(ey, ex)
-    # Equals np.linalg.norm(e, axis=0) bit for bit (a two-term add.reduce of squares).
-    dist = np.sqrt(ex * ex + ey * ey)
-    heading_error = bearing - poses[..., 2, :]
-    # Left-to-right products as in the simulator: (gain * dist) * cos(...).
-    v = linear_gain * dist * np.cos(heading_error)
-    omega = angular_gain * dist * np.sin(heading_error)
-    return np.stack((v, omega), axis=-2)
+    lead = np.broadcast_shapes(poses.shape[:-2], targets.shape[:-2])
+    n = poses.shape[-1]
+    p = _rows(np.broadcast_to(poses, lead + (3, n)))
+    t = _rows(np.broadcast_to(targets, lead + (2, n)))
+    out = physics.clf_rows(p, t, float(linear_gain), float(angular_gain))
+    return out.reshape(lead + (2, n))  # type: ignore[no-any-return]
+
+
+def _rows(a: FloatArray) -> FloatArray:
+    """A contiguous ``(rows, k, N)`` copy of an array with any leading batch axes."""
+    return np.ascontiguousarray(a, dtype=np.float64).reshape((-1,) + a.shape[-2:])
 
 
 def clip_velocities(
@@ -288,14 +282,9 @@ def clip_velocities(
     array([[ 0.2       , -0.1       ],
            [-3.63636364,  1.        ]])
     """
-    out = np.array(dxu, dtype=np.float64, copy=True)
-    v = out[..., 0, :]
-    w = out[..., 1, :]
-    over_v = np.abs(v) > max_linear
-    v[over_v] = max_linear * np.sign(v[over_v])
-    over_w = np.abs(w) > max_angular
-    w[over_w] = max_angular * np.sign(w[over_w])
-    return out
+    dxu = np.asarray(dxu, dtype=np.float64)
+    out = physics.clip_rows(_rows(dxu), float(max_linear), float(max_angular))
+    return out.reshape(dxu.shape)  # type: ignore[no-any-return]
 
 
 def unicycle_step(poses: FloatArray, dxu: FloatArray, dt: float = TIME_STEP) -> FloatArray:
@@ -326,13 +315,11 @@ def unicycle_step(poses: FloatArray, dxu: FloatArray, dt: float = TIME_STEP) -> 
     """
     poses = np.asarray(poses, dtype=np.float64)
     dxu = np.asarray(dxu, dtype=np.float64)
-    theta = poses[..., 2, :]
-    v = dxu[..., 0, :]
-    out = np.empty(np.broadcast_shapes(poses.shape, dxu.shape[:-2] + (3, dxu.shape[-1])))
-    out[..., 0, :] = poses[..., 0, :] + dt * np.cos(theta) * v
-    out[..., 1, :] = poses[..., 1, :] + dt * np.sin(theta) * v
-    out[..., 2, :] = wrap_angles(theta + dt * dxu[..., 1, :])
-    return out
+    n = poses.shape[-1]
+    lead = np.broadcast_shapes(poses.shape[:-2], dxu.shape[:-2])
+    p = _rows(np.broadcast_to(poses, lead + (3, n)))
+    d = _rows(np.broadcast_to(dxu, lead + (2, n)))
+    return physics.unicycle_rows(p, d, float(dt)).reshape(lead + (3, n))  # type: ignore[no-any-return]
 
 
 def zero_velocity_step(poses: FloatArray, dt: float = TIME_STEP) -> FloatArray:
@@ -359,9 +346,11 @@ def distance_to(positions: FloatArray, targets: FloatArray) -> FloatArray:
     """
     positions = np.asarray(positions, dtype=np.float64)
     targets = np.asarray(targets, dtype=np.float64)
-    ex = positions[..., 0, :] - targets[..., 0, :]
-    ey = positions[..., 1, :] - targets[..., 1, :]
-    return np.sqrt(ex * ex + ey * ey)
+    n = positions.shape[-1]
+    lead = np.broadcast_shapes(positions.shape[:-2], targets.shape[:-2])
+    p = _rows(np.broadcast_to(positions[..., :2, :], lead + (2, n)))
+    t = _rows(np.broadcast_to(targets[..., :2, :], lead + (2, n)))
+    return physics.distance_rows(p, t).reshape(lead + (n,))  # type: ignore[no-any-return]
 
 
 def arrived(

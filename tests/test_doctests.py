@@ -11,6 +11,8 @@ MODULES = [
     "mrtm.model.rules",
     "mrtm.model.system",
     "mrtm.model.connectivity",
+    "mrtm.model.codegen",
+    "mrtm.reference_impl.world",
 ]
 
 

@@ -4,9 +4,8 @@
 verdicts of ``mrtm check``, one rule after the other) and runs the
 paper's experiments for both in the reference simulator with the same seeds (trial
 ``k`` of every experiment uses seed ``seed + k`` for both rules), so every metric
-can be compared trial by trial.  Built-in paper profiles run in the compiled
-engine; any other rule runs in the model-driven simulator (slower: about 2 ms an
-iteration), which is why the default run is short.
+can be compared trial by trial.  Every rule, built-in or a user's, runs in the
+compiled engine (its kernels compiled from the rule's definition and cached).
 """
 
 from __future__ import annotations
@@ -15,7 +14,7 @@ import math
 import multiprocessing
 import time
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from mrtm.model import PROFILES, ConfigError, MergeRule, Profile
@@ -26,29 +25,11 @@ from mrtm.reference_impl.experiments import EXPERIMENTS, METRIC_LABELS
 from mrtm.reference_impl.fast import simulate_fast
 from mrtm.reference_impl.sim import METRICS
 
-#: The default size: short, so that a rule outside the compiled engine runs in ~1 min.
-DEFAULT_TRIALS = 3
-DEFAULT_ITERATIONS = 2000
+#: The default size is the paper's (Table 2): every rule runs in the compiled engine.
+DEFAULT_TRIALS = 20
+DEFAULT_ITERATIONS = 10_000
 
 RuleLike = str | Profile | MergeRule
-
-
-@dataclass(frozen=True)
-class RuleSimConfig(SimConfig):
-    """A :class:`SimConfig` for any rule: ``profile`` is only a label, ``rule`` decides."""
-
-    rule: Profile | None = None
-
-    def __post_init__(self) -> None:
-        if self.rule is None:
-            raise ConfigError("RuleSimConfig needs a rule")
-        values = {f.name: getattr(self, f.name) for f in fields(SimConfig)}
-        SimConfig(**{**values, "profile": "sound"})  # validates every other field
-
-    @property
-    def protocol(self) -> Profile:
-        assert self.rule is not None
-        return self.rule
 
 
 @dataclass
@@ -67,9 +48,11 @@ class Side:
     def sim_config(self, experiment: int, seed: int, iterations: int) -> SimConfig:
         if self.builtin:
             return EXPERIMENTS[experiment].config(self.label, seed, iterations)
-        config = EXPERIMENTS[experiment].config("sound", seed, iterations)
-        values = {f.name: getattr(config, f.name) for f in fields(SimConfig)}
-        return RuleSimConfig(**{**values, "profile": self.label}, rule=self.profile)
+        return replace(
+            EXPERIMENTS[experiment].config("sound", seed, iterations),
+            profile=self.label,
+            rule=self.profile,
+        )
 
 
 @dataclass(frozen=True)
@@ -307,9 +290,8 @@ def compare_rules(
             comp.check_seconds = time.perf_counter() - t0
         if run_metrics:
             t0 = time.perf_counter()
-            if any(s.builtin for s in sides):  # load the compiled engine once, before forking
-                warm = next(s for s in sides if s.builtin)
-                simulate_fast(warm.sim_config(exps[0], seed, 1))
+            for side in sides:  # compile (or load) both rules' kernels once, before forking
+                simulate_fast(side.sim_config(exps[0], seed, 1))
             tasks = [
                 (i, e, k, seed + k, iterations) for i in (0, 1) for e in exps for k in range(trials)
             ]

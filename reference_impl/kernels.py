@@ -1,0 +1,378 @@
+"""Compile a profile's rules, traced from their one definition, into numba kernels.
+
+:mod:`mrtm.model.codegen` runs the model's own step functions
+(:func:`~mrtm.model.machine.expire_schedule`, :func:`~mrtm.model.machine.exchange`,
+:func:`~mrtm.model.machine.drain`, :func:`~mrtm.model.machine.act`,
+:func:`~mrtm.model.machine.heartbeat`) on symbolic receipts read from the engine's
+arrays, and this module turns the traces into a Python module of straight-line
+numba functions, one per robot (or pair of robots) that the step is about:
+
+``expire(I, D, h, now, threshold)``
+    Check Expiration on holder ``h``'s schedule.
+``merge(I, D, A, i, j, now)``
+    Robot ``i``'s exchange with neighbour ``j`` (both schedules written back).
+``turn(I, D, E, C, A, R, i, now, travelled) -> (task before Act, after, target)``
+    Robot ``i``'s energy loss and death check, then its Act.
+``heartbeat(I, D, i, now, distance)``
+    Robot ``i`` re-stamps its own receipt.
+
+The arrays: ``I[h, k, f]`` holds the integer field ``f`` (task, location, previous
+location, timestamp, priority) of holder ``h``'s receipt about robot ``k``, ``D[h, k]``
+its distance; ``E`` energies, ``C`` carrying, ``A`` alive, ``R`` arrived flags.
+
+A module is generated per (rule, robot count, parameters), written to the kernel
+cache (``$MRTM_CACHE_DIR``, else ``~/.cache/mrtm/kernels``) under the hash of its
+source, and numba caches its machine code beside it; the source is always
+generated anew and executed from memory, never read back from the cache.
+Pair functions whose generated body does not depend on the pair (the rule ignores
+who merges) are shared.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import sys
+import tempfile
+import threading
+import types
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mrtm.model import Params, Profile, Receipt, Schedule, machine
+from mrtm.model.codegen import (
+    TRACE,
+    Graph,
+    Program,
+    Sym,
+    UncompilableRule,
+    field_kind,
+    program,
+    receipt_fields,
+    symbolic_receipt,
+)
+from mrtm.model.receipt import target_place
+
+from . import engine, llvmgen, physics
+
+#: Bumped whenever the generated code's shape changes, so old cache entries are not reused.
+GENERATOR_VERSION = 1
+
+_INT_FIELDS = {"task": 0, "location": 1, "prev_location": 2, "timestamp": 3, "priority": 4}
+
+
+def _reader(row: str, k: int) -> Callable[[str], str]:
+    def read(field: str) -> str:
+        if field == "distance":
+            return f"D[{row}, {k}]"
+        return f"I[{row}, {k}, {_INT_FIELDS[field]}]"
+
+    return read
+
+
+def _schedule(g: Graph, row: str, n: int) -> Schedule:
+    return Schedule(tuple(symbolic_receipt(g, k, _reader(row, k)) for k in range(n)))
+
+
+def _typed(g: Graph, value: Any, kind: str, what: str) -> Any:
+    """``value`` as the array's type: ints stay ints, bools become 0/1, floats only in D."""
+    have = field_kind(value)
+    if have == kind:
+        return value
+    if kind == "i" and have == "b":
+        return TRACE.ite(g.lift(value), 1, 0) if isinstance(value, Sym) else int(value)
+    if kind == "f" and have in ("i", "b"):
+        return g.lift(value) + 0.0 if isinstance(value, Sym) else float(value)
+    raise UncompilableRule(f"{what} gets a {'float' if have == 'f' else have} value")
+
+
+def _store_receipt(g: Graph, row: str, k: int, r: Receipt, what: str) -> list[tuple[str, Any]]:
+    read = _reader(row, k)
+    out = []
+    for field, value in receipt_fields(r):
+        kind = "f" if field == "distance" else "i"
+        out.append((read(field), _typed(g, value, kind, f"{what}: field {field}")))
+    return out
+
+
+def _store_schedule(g: Graph, row: str, s: Schedule, n: int, what: str) -> list[tuple[str, Any]]:
+    if not isinstance(s, Schedule) or len(s) != n:
+        raise UncompilableRule(f"{what} returned {type(s).__name__}, not a schedule of {n}")
+    out: list[tuple[str, Any]] = []
+    for k, r in enumerate(s):
+        out += _store_receipt(g, row, k, r, what)
+    return out
+
+
+def _step(
+    name: str,
+    params: str,
+    selector: tuple[str, ...],
+    cases: Sequence[tuple[tuple[int, ...], Program]],
+    returns: tuple[str, ...] = (),
+) -> str:
+    """Source of ``name(params)``: a numba function running, per selector key, its
+    traced program (each distinct program compiled once)."""
+    progs: list[Program] = []
+    index: dict[Program, int] = {}
+    keyed = []
+    for key, prog in cases:
+        if prog not in index:
+            index[prog] = len(progs)
+            progs.append(prog)
+        keyed.append((key, index[prog]))
+    plist = tuple(p.strip() for p in params.split(","))
+    return (
+        f"_PROGRAMS_{name} = {tuple(progs)!r}\n"
+        f"_CASES_{name} = {tuple(keyed)!r}\n\n\n"
+        f"@intrinsic\ndef _{name}(typingctx, {params}):\n"
+        f"    return switched({plist!r}, {selector!r}, _CASES_{name}, _PROGRAMS_{name}, "
+        f"{returns!r}, ({params},))\n\n\n"
+        f"@njit(cache=True)\ndef {name}({params}):\n    return _{name}({params})\n"
+    )
+
+
+# ----------------------------------------------------------------- the traces
+
+
+def _expire_body(profile: Profile, n: int, h: int) -> Program:
+    g = Graph()
+    s = _schedule(g, str(h), n)
+    now, threshold = g.input("now", "i"), g.input("threshold", "i")
+    new = machine.expire_schedule(TRACE, profile.expiry, s, h, now, threshold)
+    return program(g, _store_schedule(g, str(h), new, n, f"expiry rule {profile.expiry.name!r}"))
+
+
+def _merge_body(profile: Profile, n: int, i: int, j: int) -> Program:
+    g = Graph()
+    a, b = _schedule(g, "hi", n), _schedule(g, "hj", n)
+    alive, now = g.input("A[hi]", "b"), g.input("now", "i")
+    what = f"merge rule {profile.merge.name!r}"
+    result = machine.exchange(TRACE, profile.merge, a, b, alive, i, j, now)
+    if not (isinstance(result, tuple) and len(result) == 2):
+        raise UncompilableRule(f"{what} must return two schedules")
+    new_a, new_b = result
+    out = _store_schedule(g, "hi", new_a, n, what) + _store_schedule(g, "hj", new_b, n, what)
+    return program(g, out)
+
+
+def _turn_body(params: Params, n: int, i: int) -> Program:
+    # The order of one robot's turn after its merges (mrtm.model.iteration_steps):
+    # Drain, then Act on the drained state (owns: every robot's own receipt then).
+    g = Graph()
+    s = _schedule(g, "hi", n)
+    energy, carrying = g.input("E[hi]", "f"), g.input("C[hi]", "b")
+    alive, arrived = g.input("A[hi]", "b"), g.input("R[hi]", "b")
+    now, distance = g.input("now", "i"), g.input("travelled", "f")
+    own, energy, died = machine.drain(TRACE, params, s[i], energy, carrying, distance, now)
+    s = s.replace(i, own)
+    alive = TRACE.and_(alive, TRACE.not_(died))
+    owns = [s[k] if k == i else symbolic_receipt(g, k, _reader(str(k), k)) for k in range(n)]
+    before = s[i].task
+    new, energy, carrying = machine.act(
+        TRACE, params, i, s, energy, carrying, alive, arrived, owns, now
+    )
+    s = s.replace(i, new)
+    out = _store_receipt(g, "hi", i, new, "the task state machine")
+    out += [
+        ("E[hi]", _typed(g, energy, "f", "energy")),
+        ("C[hi]", carrying),
+        ("A[hi]", alive),
+        ("R[hi]", False),
+        ("before", _typed(g, before, "i", "task")),
+        ("after", _typed(g, s[i].task, "i", "task")),
+        ("target", _typed(g, target_place(TRACE, s[i]), "i", "target")),
+    ]
+    return program(g, out)
+
+
+def _heartbeat_body(n: int, i: int) -> Program:
+    g = Graph()
+    own = symbolic_receipt(g, i, _reader("hi", i))
+    fresh = machine.heartbeat(TRACE, own, g.input("now", "i"), g.input("distance", "f"))
+    return program(g, _store_receipt(g, "hi", i, fresh, "the heartbeat"))
+
+
+def _fingerprint() -> str:
+    """Digest of the code that turns traces into machine code (a change invalidates caches)."""
+    from mrtm.model import codegen
+
+    h = hashlib.sha256()
+    for mod in (codegen, llvmgen, engine, physics):
+        h.update(Path(str(mod.__file__)).read_bytes())
+    return h.hexdigest()[:16]
+
+
+def generate(profile: Profile, params: Params) -> str:
+    """The source of the kernel module of ``profile`` for ``params`` (deterministic).
+
+    It holds the traced programs as literals and builds numba functions from them.
+
+    Raises
+    ------
+    UncompilableRule
+        If a rule uses a construct the trace cannot follow.
+    """
+    n = params.n_robots
+    parts = [
+        f"# mrtm kernels (generator {GENERATOR_VERSION}, {_fingerprint()}): profile "
+        f"{profile.name!r}, {n} robots. Generated from mrtm.model; do not edit.",
+        "from numba import njit\nfrom numba.extending import intrinsic\n\n"
+        "from mrtm.model.codegen import Program\nfrom mrtm.reference_impl.llvmgen import switched",
+    ]
+    parts.append(
+        _step(
+            "expire",
+            "I, D, h, now, threshold",
+            ("h",),
+            [((h,), _expire_body(profile, n, h)) for h in range(n)],
+        )
+    )
+    parts.append(
+        _step(
+            "merge",
+            "I, D, A, hi, hj, now",
+            ("hi", "hj"),
+            [((i, j), _merge_body(profile, n, i, j)) for i in range(n) for j in range(n) if i != j],
+        )
+    )
+    parts.append(
+        _step(
+            "turn",
+            "I, D, E, C, A, R, hi, now, travelled",
+            ("hi",),
+            [((i,), _turn_body(params, n, i)) for i in range(n)],
+            ("before", "after", "target"),
+        )
+    )
+    parts.append(
+        _step(
+            "heartbeat",
+            "I, D, hi, now, distance",
+            ("hi",),
+            [((i,), _heartbeat_body(n, i)) for i in range(n)],
+        )
+    )
+    return "\n\n".join(parts) + "\n"
+
+
+# ------------------------------------------------------------ loading, caching
+
+
+@dataclass(frozen=True)
+class Kernels:
+    """A profile's compiled steps, ready for :func:`mrtm.reference_impl.engine.run`."""
+
+    expire: Any
+    merge: Any
+    turn: Any
+    heartbeat: Any
+    run: Any
+    digest: str
+    path: Path
+
+
+_LOADED: dict[str, Kernels] = {}
+_LOCK = threading.Lock()
+
+
+def _bind_loop(module: types.ModuleType, path: Path) -> Any:
+    """:func:`engine.run` compiled against this module's kernels, cached beside it.
+
+    The loop's code object is rebound to the module's globals and its file name set
+    to the generated file, so that numba keys its cache on that file (whose header
+    carries the engine's fingerprint): each rule gets its own cached loop, with the
+    rule's kernels inlined.
+    """
+    from numba import njit
+
+    loop = engine.run
+    namespace = module.__dict__
+    for name in loop.__code__.co_names:
+        if name not in namespace and name in engine.__dict__:
+            namespace[name] = engine.__dict__[name]
+    code = loop.__code__.replace(co_filename=str(path))
+    fn = types.FunctionType(code, namespace, "run", loop.__defaults__)
+    fn.__module__ = module.__name__
+    fn.__qualname__ = "run"
+    return njit(cache=True)(fn)
+
+
+def cache_dir() -> Path:
+    """Where generated kernel modules (and numba's machine code for them) are kept."""
+    env = os.environ.get("MRTM_CACHE_DIR")
+    if env:
+        return Path(env) / "kernels"
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "mrtm" / "kernels"
+
+
+def _writable_dir() -> Path:
+    for d in (cache_dir(), Path(tempfile.gettempdir()) / f"mrtm-kernels-{os.getuid()}"):
+        try:
+            d.mkdir(parents=True, exist_ok=True)
+            probe = d / f".probe-{os.getpid()}"
+            probe.write_text("")
+            probe.unlink()
+            return d
+        except OSError:
+            continue
+    raise OSError("no writable folder for the kernel cache; set MRTM_CACHE_DIR")
+
+
+_BY_RULE: dict[tuple[Any, ...], Kernels] = {}
+
+
+def _key(profile: Profile, params: Params) -> tuple[Any, ...]:
+    # The functions themselves, not the names: a user's rule may reuse a name.
+    return (profile.expiry.expire, profile.merge.merge, params)
+
+
+def compile_profile(profile: Profile, params: Params) -> Kernels:
+    """The compiled kernels of ``profile`` for ``params`` (generated and cached once).
+
+    Raises
+    ------
+    UncompilableRule
+        If a rule uses a construct the trace cannot follow (the message names it).
+    """
+    key = _key(profile, params)
+    known = _BY_RULE.get(key)
+    if known is not None:
+        return known
+    src = generate(profile, params)
+    digest = hashlib.sha256(src.encode()).hexdigest()[:20]
+    with _LOCK:
+        found = _LOADED.get(digest)
+        if found is not None:
+            _BY_RULE[key] = found
+            return found
+        name = f"mrtm_kernels_{digest}"
+        path = _writable_dir() / f"{name}.py"
+        # numba keys its cache on the file's modification time: write only on change.
+        try:
+            same = path.read_text() == src
+        except OSError:
+            same = False
+        if not same:
+            tmp = path.with_suffix(f".{os.getpid()}.tmp")
+            tmp.write_text(src)
+            os.replace(tmp, path)
+        module = types.ModuleType(name)
+        module.__file__ = str(path)
+        sys.modules[name] = module
+        exec(compile(src, str(path), "exec"), module.__dict__)  # our own generated source
+        k = Kernels(
+            module.expire,
+            module.merge,
+            module.turn,
+            module.heartbeat,
+            _bind_loop(module, path),
+            digest,
+            path,
+        )
+        _LOADED[digest] = k
+        _BY_RULE[key] = k
+        return k
