@@ -1,7 +1,9 @@
 """The compiled engine gives results identical to the model-driven simulator.
 
-This is what licenses `mrtm reproduce` to use the engine: any rule change in model/
-that is not mirrored in reference_impl/engine.py fails here.
+The engine's rules are compiled from their definitions in model/ (mrtm.model.codegen,
+mrtm.reference_impl.kernels), its physics is the simulator's (reference_impl/physics.py):
+these tests are what licenses `mrtm reproduce`, `simulate` and `compare` to use it, for
+every built-in profile, every alternative and users' rules.
 """
 
 import json
@@ -13,9 +15,20 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from mrtm.model import EXPIRY_RULES, MergeRule, Profile, Schedule
+from mrtm.model.codegen import UncompilableRule
+from mrtm.model.rules import PROFILES
+from mrtm.properties.examples import farther_keeps, sound_copy
+from mrtm.reference_impl import kernels
 from mrtm.reference_impl.config import SimConfig
 from mrtm.reference_impl.fast import simulate_fast
 from mrtm.reference_impl.sim import simulate_model
+
+ALL_PROFILES = sorted(PROFILES)
+USER_RULES = {
+    "farther_keeps": farther_keeps,
+    "sound_copy": Profile("sound_copy", EXPIRY_RULES["sound"], sound_copy, sound_copy.doc),
+}
 
 
 def assert_identical(config, schedule=None):
@@ -33,6 +46,26 @@ def assert_identical(config, schedule=None):
 def test_engine_equals_model_on_paper_world(profile, expiration):
     r = assert_identical(SimConfig(profile=profile, expiration=expiration, iterations=900, seed=11))
     assert r.metrics["treasure"] > 0  # the run did something
+
+
+@pytest.mark.parametrize("profile", ["lww", "cbaa", "lease", "authors_noexp"])
+def test_engine_equals_model_for_the_alternatives(profile):
+    r = assert_identical(SimConfig(profile=profile, expiration=20, iterations=600, seed=12))
+    assert r.metrics["treasure"] > 0
+
+
+@pytest.mark.parametrize("name", sorted(USER_RULES))
+def test_engine_equals_model_for_user_rules(name):
+    config = SimConfig(profile=name, rule=USER_RULES[name], expiration=20, iterations=600, seed=13)
+    assert_identical(config)
+
+
+def test_a_user_rule_under_another_name_runs_the_same_as_the_builtin():
+    kw = dict(iterations=2000, seed=21)
+    mine = simulate_fast(SimConfig(profile="mine", rule=USER_RULES["sound_copy"], **kw))
+    builtin = simulate_fast(SimConfig(profile="sound", **kw))
+    assert mine.metrics == builtin.metrics
+    assert (mine.own_tasks == builtin.own_tasks).all()
 
 
 def test_engine_equals_model_full_connectivity_and_two_treasures():
@@ -55,12 +88,22 @@ def test_engine_equals_model_through_death_and_charger_queues():
     )
     r = assert_identical(config)
     assert r.metrics["wait"] > 0
-    assert any(not rs.alive for rs in r.final_state.robots)
+    dead = [k for k, rs in enumerate(r.final_state.robots) if not rs.alive]
+    assert dead
+    # the death path is the model's: a dead robot's own receipt keeps its places
+    assert all(r.final_state.own(k).task.name == "DEAD" for k in dead)
 
 
-@settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# Derandomized: each new (profile, robots, treasures) compiles its kernels (~3 s cold),
+# so the same eight draws every run keep the suite's time bounded and the cache warm.
+@settings(
+    max_examples=8,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
 @given(
-    profile=st.sampled_from(["printed", "authors", "sound"]),
+    profile=st.sampled_from(ALL_PROFILES),
     n=st.integers(1, 7),
     t=st.integers(1, 5),
     rng=st.sampled_from([0.0, 0.2, 0.5, 1.5]),
@@ -85,6 +128,77 @@ def test_engine_equals_model_with_imposed_link_schedule():
     schedule = [[(0, 1), (2, 3)]] * 100 + [[]] * 200 + [[(0, 1), (1, 2), (2, 3), (3, 4)]]
     assert_identical(SimConfig(profile="authors", iterations=600, seed=8), schedule)
     assert_identical(SimConfig(profile="sound", iterations=600, seed=8), schedule)
+
+
+# ------------------------------------------------------------------ compilation
+
+
+def _merge_with_python_if(ops, a, b, i, j, now):
+    out = []
+    for ra, rb in zip(a, b, strict=True):
+        if ra.timestamp < rb.timestamp:  # a Python `if` on receipt data: not traceable
+            out.append(rb)
+        else:
+            out.append(ra)
+    s = Schedule(tuple(out))
+    return s, s
+
+
+BRANCHY = Profile(
+    "branchy",
+    EXPIRY_RULES["sound"],
+    MergeRule("branchy", _merge_with_python_if, "newer wins, written with a Python if"),
+    "test rule",
+)
+
+
+def test_an_uncompilable_rule_is_named_and_still_runs_in_the_model_simulator():
+    config = SimConfig(profile="branchy", rule=BRANCHY, iterations=50, seed=3)
+    with pytest.raises(UncompilableRule, match=r"Python .*ops\.ite"):
+        simulate_fast(config)
+    assert simulate_model(config).metrics["dist"] > 0
+
+
+def test_a_receipt_about_another_robot_is_reported():
+    def cross(ops, a, b, i, j, now):
+        s = a.replace(0, ops.ite(a[0].timestamp < b[1].timestamp, a[0], b[1]))
+        return s, b
+
+    rule = Profile("cross", EXPIRY_RULES["sound"], MergeRule("cross", cross, ""), "")
+    with pytest.raises(UncompilableRule, match="receipts about robots 0 and 1"):
+        kernels.generate(rule, SimConfig(rule=rule, profile="cross").params)
+
+
+def test_generated_source_is_deterministic_and_shared_by_pairs_when_the_rule_ignores_them():
+    params = SimConfig(profile="authors").params
+    a = kernels.generate(PROFILES["authors"], params)
+    assert a == kernels.generate(PROFILES["authors"], params)
+    # the authors' merge does not know who merges: one program for all 20 pairs
+    assert a.count("Program(") == 5 + 1 + 5 + 5
+    sound = kernels.generate(PROFILES["sound"], params)
+    assert sound.count("Program(") == 5 + 20 + 5 + 5
+
+
+def test_the_cached_module_is_never_read_back(tmp_path):
+    # Whatever is in the cache file, the engine runs the source generated from model/:
+    # a tampered file is rewritten, and the results are right.
+    env = {**os.environ, "MRTM_CACHE_DIR": str(tmp_path)}
+    code = (
+        "import json;from mrtm.reference_impl.fast import simulate_fast;"
+        "from mrtm.reference_impl.config import SimConfig;"
+        "r=simulate_fast(SimConfig(profile='lww', iterations=400, seed=4));"
+        "print(json.dumps(r.metrics))"
+    )
+    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert first.returncode == 0, first.stderr
+    files = list((tmp_path / "kernels").glob("mrtm_kernels_*.py"))
+    assert len(files) == 1
+    original = files[0].read_text()
+    files[0].write_text("raise SystemExit('tampered file executed')\n")
+    again = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout) == json.loads(first.stdout)
+    assert files[0].read_text() == original
 
 
 def test_runs_are_deterministic_across_processes_and_hash_seeds():

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import site
 import subprocess
 import sys
 import textwrap
@@ -319,17 +320,33 @@ def _run_steps(steps: list[dict[str, Any]], env: dict[str, str], cwd: Path) -> b
 def test_the_ci_workflow_runs_locally(tmp_path: Path) -> None:
     """The workflow of docs/ci.md, its run: steps executed here.
 
-    Local stand-ins: the install goes into a fresh virtual environment (with the
-    system site packages, so pip need not download mrtm's dependencies:
-    ``PIP_NO_DEPS``) from ``MRTM_SPEC`` = this checkout; the budget is small and
-    ``PYTEST_ADDOPTS`` narrows the catalog to two properties, to keep the test short.
+    Local stand-ins: the install goes into a fresh virtual environment that also sees
+    the site packages of the interpreter running this test, after its own (so pip need
+    not download mrtm's dependencies: ``PIP_NO_DEPS``), from ``MRTM_SPEC`` = this
+    checkout; the budget is small and ``PYTEST_ADDOPTS`` narrows the catalog to two
+    properties, to keep the test short.
     """
     job = parse_workflow(_workflow())["jobs"]["mrtm"]
+    install = next(s for s in job["steps"] if "pip install" in s.get("run", ""))
+    # pytest is not a dependency of mrtm: on a fresh runner the step must install it
+    assert "pytest" in install["run"].replace("$MRTM_SPEC", "")
     work = tmp_path / "repo"
     work.mkdir()
     (work / "myrules.py").write_text(textwrap.dedent(RULES) + "rule = good\n")
     venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--system-site-packages", str(venv)], check=True)
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    # Not ``--system-site-packages``: when this test runs in a virtual environment, those
+    # are the base interpreter's, without mrtm's dependencies (z3, numba, ...).  A .pth
+    # file names this interpreter's own site directories instead (plain paths: their
+    # .pth files, e.g. an editable mrtm, are not processed, so the fresh install wins).
+    purelib = subprocess.run(
+        [str(venv / "bin" / "python"), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        check=True, capture_output=True, text=True,
+    ).stdout.strip()  # fmt: skip
+    outer = site.getsitepackages() + ([site.getusersitepackages()] if site.ENABLE_USER_SITE else [])
+    (Path(purelib) / "_outer_site_packages.pth").write_text(
+        "".join(f"{p}\n" for p in dict.fromkeys(outer) if Path(p).is_dir())
+    )
     env = {k: v for k, v in os.environ.items() if not k.startswith(("PYTEST_", "MRTM_"))}
     env.update({k: str(v) for k, v in job["env"].items()})
     env.update(

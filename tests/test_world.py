@@ -18,6 +18,35 @@ from mrtm.reference_impl import world
 DATA = files("mrtm.reference_impl") / "data"
 
 
+def _numpy_is_libm() -> bool:
+    """Do numpy's arctan2/sin/cos give the C library's bits on this CPU?
+
+    On AVX-512 CPUs numpy runs its own vectorised arctan2 (an ulp off libm on ~8% of
+    inputs); with ``NPY_DISABLE_CPU_FEATURES`` restricting it (as
+    ``tests/test_cpu_independence.py`` runs this module) it is libm again.  The
+    physics calls libm through numba on every CPU, so the authors' numpy code is
+    matched exactly where numpy is libm, and to the ulp elsewhere.
+    """
+    rng = np.random.default_rng(0)
+    y, x = rng.uniform(-3, 3, 20_000), rng.uniform(-3, 3, 20_000)
+    return all(
+        np.arctan2(a, b) == math.atan2(a, b) and np.sin(a) == math.sin(a) and np.cos(a) == math.cos(a)
+        for a, b in zip(y, x, strict=True)
+    )
+
+
+NUMPY_IS_LIBM = _numpy_is_libm()
+
+
+def assert_bits(ours: np.ndarray, reference: np.ndarray, exact: bool = NUMPY_IS_LIBM) -> None:
+    """Equal bit for bit when the reference's maths library is libm; else the ulp its
+    arctan2 differs by, carried through one step (absolute 1e-14 on values of order 1)."""
+    if exact:
+        assert np.array_equal(ours, reference)
+    else:
+        np.testing.assert_allclose(ours, reference, rtol=0, atol=1e-14)
+
+
 def _load(name: str) -> dict[str, Any]:
     return json.loads((DATA / name).read_text())
 
@@ -106,9 +135,9 @@ def test_controller_and_step_match_simulator_code_bit_for_bit() -> None:
         # some robots sit on their target: the authors' "no target" case
         targets[:, :2] = poses[:2, :2]
         dxu = world.clf_controller(poses, targets)
-        assert np.array_equal(dxu, _rps_controller(poses, targets))
+        assert_bits(dxu, _rps_controller(poses, targets))
         new = world.unicycle_step(poses, world.clip_velocities(dxu))
-        assert np.array_equal(new, _rps_set_velocities_and_step(poses, dxu))
+        assert_bits(new, _rps_set_velocities_and_step(poses, dxu))
 
 
 def test_robot_on_its_target_gets_zero_command_and_stays() -> None:
@@ -134,7 +163,7 @@ def test_zero_velocity_step_only_wraps_headings(golden: dict[str, Any]) -> None:
     init = np.array(golden["init"])
     settled = world.zero_velocity_step(init)
     assert np.array_equal(settled[:2], init[:2])
-    assert np.array_equal(settled[2], np.arctan2(np.sin(init[2]), np.cos(init[2])))
+    assert_bits(settled[2], np.arctan2(np.sin(init[2]), np.cos(init[2])))
     # out-of-range headings come back into (-pi, pi]
     wrapped = world.zero_velocity_step(np.array([[0.0, 0.0], [0.0, 0.0], [4.0, -7.0]]))[2]
     assert np.allclose(wrapped, [4.0 - 2 * np.pi, -7.0 + 2 * np.pi])
@@ -168,11 +197,17 @@ def test_arrival_is_strict() -> None:
 
 
 def test_distance_to_matches_1d_norm() -> None:
+    # The authors' np.linalg.norm of a 2-vector goes through BLAS ddot, which is
+    # a*a + b*b on most CPUs and a fused multiply-add on some; ours is always the former.
     rng = np.random.default_rng(5)
     pos = rng.uniform(-1.6, 1.6, (2, 2000))
     tgt = rng.uniform(-1.6, 1.6, (2, 2000))
     d = world.distance_to(pos, tgt)
-    assert all(d[i] == np.linalg.norm(pos[:, i] - tgt[:, i]) for i in range(2000))
+    e = pos - tgt
+    assert np.array_equal(d, np.sqrt(e[0] * e[0] + e[1] * e[1]))
+    norms = np.array([np.linalg.norm(e[:, i]) for i in range(2000)])
+    blas_plain = all(norms[i] == math.sqrt(e[0, i] * e[0, i] + e[1, i] * e[1, i]) for i in range(2000))
+    assert_bits(d, norms, exact=blas_plain)
     assert np.array_equal(world.step_lengths(tgt, pos), np.linalg.norm(pos - tgt, axis=0))
 
 
