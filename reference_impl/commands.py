@@ -7,7 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from mrtm.model import ConfigError, connectivity_graph, graph_links, profile_names
+from mrtm.model import ConfigError, connectivity_graph, graph_links, profile_names, resolve_rule
+from mrtm.model.codegen import UncompilableRule
 
 from .config import SimConfig
 from .experiments import parse_experiments, run_experiments, summarize
@@ -44,6 +45,10 @@ def register(sub: Any) -> None:
     p.add_argument("--trials", type=positive_int, default=20, help="trials per experiment (20)")
     p.add_argument("--iterations", type=positive_int, default=10_000, help="iterations per trial")
     p.add_argument("--profile", default="authors", help=f"one of {profile_names()}")
+    p.add_argument(
+        "--rule",
+        help="a user's rule module:attr (a Profile or MergeRule) instead of --profile",
+    )
     p.add_argument("--seed", type=int, default=101, help="trial k uses seed SEED+k (101)")
     p.add_argument("--jobs", type=positive_int, default=1, help="worker processes (CPU cores)")
     p.add_argument(
@@ -58,6 +63,10 @@ def register(sub: Any) -> None:
 
     s = sub.add_parser("simulate", help="one run of any configuration; prints its metrics")
     s.add_argument("--profile", default="authors", help=f"one of {profile_names()}")
+    s.add_argument(
+        "--rule",
+        help="a user's rule module:attr (a Profile or MergeRule) instead of --profile",
+    )
     s.add_argument("--robots", type=int, default=5, help="number of robots N")
     s.add_argument("--treasures", type=int, default=5, help="number of treasures T (1..5)")
     s.add_argument(
@@ -74,7 +83,8 @@ def register(sub: Any) -> None:
         "--engine",
         choices=("fast", "model"),
         default="fast",
-        help="compiled engine (default) or the model stepped action by action",
+        help="compiled engine (default: any rule, compiled from its definition) or the "
+        "model stepped action by action (for rules the compiler cannot follow)",
     )
     s.add_argument("--render", type=Path, help="draw the run to FILE.png or animate it to FILE.gif")
     s.add_argument("--frames", type=positive_int, default=50, help="frames of a GIF (50)")
@@ -82,22 +92,41 @@ def register(sub: Any) -> None:
     s.set_defaults(func=cmd_simulate)
 
 
+def _rule(args: argparse.Namespace) -> tuple[str, Any]:
+    """``(label, rule object or None)`` from ``--profile`` / ``--rule``."""
+    if args.rule is None:
+        return args.profile, None
+    profile = resolve_rule(args.rule)
+    return args.rule, profile
+
+
+def _uncompilable(exc: UncompilableRule, label: str) -> ConfigError:
+    return ConfigError(
+        f"the compiled engine cannot run {label}: {exc} (or run it with --engine model)"
+    )
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     experiments = parse_experiments(args.experiments)
+    label, rule = _rule(args)
     args.out.mkdir(parents=True, exist_ok=True)
-    results = run_experiments(
-        experiments,
-        args.trials,
-        args.iterations,
-        args.profile,
-        args.seed,
-        args.jobs,
-        args.out,
-        Progress("reproduce"),
-    )
+    try:
+        results = run_experiments(
+            experiments,
+            args.trials,
+            args.iterations,
+            label,
+            args.seed,
+            args.jobs,
+            args.out,
+            Progress("reproduce"),
+            rule=rule,
+        )
+    except UncompilableRule as exc:
+        raise ConfigError(f"the compiled engine cannot run {label}: {exc}") from None
     cells = summarize(results)
     meta = {
-        "profile": args.profile,
+        "profile": label,
         "trials": args.trials,
         "iterations": args.iterations,
         "seed": args.seed,
@@ -114,7 +143,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             cells,
             results,
             args.out / "table2.png",
-            f"mrtm ({args.profile}, {args.trials} trials) vs the paper's Table 2",
+            f"mrtm ({label}, {args.trials} trials) vs the paper's Table 2",
         )
         written.append(args.out / "table2.png")
     print("wrote " + ", ".join(str(p) for p in written))
@@ -151,8 +180,10 @@ def load_link_schedule(path: Path, n: int) -> LinkSchedule:
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .fast import simulate_fast
 
+    label, rule = _rule(args)
     config = SimConfig(
-        profile=args.profile,
+        profile=label,
+        rule=rule,
         n_robots=args.robots,
         n_treasures=args.treasures,
         sensing_range=args.sensing_range,
@@ -173,7 +204,10 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         if result.poses is not None:
             result.poses = result.poses[::every]
     else:
-        result = simulate_fast(config, schedule, record_every=every if args.render else 0)
+        try:
+            result = simulate_fast(config, schedule, record_every=every if args.render else 0)
+        except UncompilableRule as exc:
+            raise _uncompilable(exc, label) from None
     for m in METRICS:
         print(
             f"{m:<11} {result.metrics[m]:.4f}"

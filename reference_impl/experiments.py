@@ -19,7 +19,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from mrtm.model import ConfigError
+from mrtm.model import ConfigError, Profile
 
 from .config import SimConfig
 from .fast import simulate_fast
@@ -46,9 +46,13 @@ class Experiment:
     expiration: bool
     sensing_range: float
 
-    def config(self, profile: str, seed: int, iterations: int) -> SimConfig:
+    def config(
+        self, profile: str, seed: int, iterations: int, rule: Profile | None = None
+    ) -> SimConfig:
+        """This experiment's run; ``rule`` (a user's) is the protocol, ``profile`` its label."""
         return SimConfig(
             profile=profile,
+            rule=rule,
             n_robots=5,
             n_treasures=self.n_treasures,
             sensing_range=self.sensing_range,
@@ -118,9 +122,14 @@ def parse_experiments(text: str) -> list[int]:
     return sorted(set(out))
 
 
+#: A user's rule by its label, for the trial workers (fork-started: they share it).
+_RULES: dict[str, Profile] = {}
+
+
 def _run_one(task: tuple[int, int, int, str, int]) -> TrialResult:
     number, trial, seed, profile, iterations = task
-    result = simulate_fast(EXPERIMENTS[number].config(profile, seed, iterations))
+    config = EXPERIMENTS[number].config(profile, seed, iterations, _RULES.get(profile))
+    result = simulate_fast(config)
     return TrialResult(number, trial, seed, profile, iterations, result.metrics)
 
 
@@ -155,16 +164,22 @@ def run_experiments(
     jobs: int = 1,
     out: Path | None = None,
     progress: Callable[[int, int], None] | None = None,
+    rule: Profile | None = None,
 ) -> list[TrialResult]:
     """Run (or resume) the experiments; trial ``k`` of every experiment uses seed ``seed + k``.
 
-    Returns every trial's result, finished and resumed alike, in (experiment, trial) order.
+    ``rule``: a user's rule to run under the label ``profile`` (results are resumed by
+    that label).  Returns every trial's result, finished and resumed alike, in
+    (experiment, trial) order.
     """
     if trials < 1:
         raise ConfigError(f"trials must be at least 1, got {trials}")
     if jobs < 1:
         raise ConfigError(f"jobs must be at least 1, got {jobs}")
-    SimConfig(profile=profile, iterations=iterations, seed=seed)  # validates early
+    SimConfig(profile=profile, rule=rule, iterations=iterations, seed=seed)  # validates early
+    _RULES.clear()
+    if rule is not None:
+        _RULES[profile] = rule
     tasks = [(e, k, seed + k, profile, iterations) for e in experiments for k in range(trials)]
     log = out / "trials.jsonl" if out is not None else None
     done = load_done(log) if log is not None else {}
@@ -190,8 +205,10 @@ def _execute(todo: list[tuple[int, int, int, str, int]], jobs: int) -> Iterator[
     if jobs == 1 or len(todo) <= 1:
         yield from map(_run_one, todo)
         return
-    # fork shares the compiled engine: load it here once instead of in every worker
-    _run_one((1, 0, 0, todo[0][3], 1))
+    # fork shares the compiled kernels: compile (or load) each world's once, here
+    worlds = {EXPERIMENTS[t[0]].n_treasures: t[0] for t in todo}
+    for e in sorted(worlds.values()):
+        _run_one((e, 0, 0, todo[0][3], 1))
     ctx = multiprocessing.get_context("fork")
     with ctx.Pool(min(jobs, len(todo))) as pool:
         yield from pool.imap_unordered(_run_one, todo)

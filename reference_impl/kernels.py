@@ -217,8 +217,9 @@ def generate(profile: Profile, params: Params) -> str:
     """
     n = params.n_robots
     parts = [
-        f"# mrtm kernels (generator {GENERATOR_VERSION}, {_fingerprint()}): profile "
-        f"{profile.name!r}, {n} robots. Generated from mrtm.model; do not edit.",
+        # No rule name here: two rules with the same definition share one module.
+        f"# mrtm kernels (generator {GENERATOR_VERSION}, {_fingerprint()}), {n} robots. "
+        "Generated from mrtm.model by mrtm.reference_impl.kernels; do not edit.",
         "from numba import njit\nfrom numba.extending import intrinsic\n\n"
         "from mrtm.model.codegen import Program\nfrom mrtm.reference_impl.llvmgen import switched",
     ]

@@ -314,19 +314,18 @@ def test_full_check_of_each_alternative_matches_the_manifest(key: str) -> None:
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_simulate_fast_falls_back_to_the_model_simulator(name: str) -> None:
+def test_each_alternative_runs_in_the_engine_as_in_the_model_simulator(name: str) -> None:
     config = SimConfig(profile=name, iterations=150, seed=7)
     a, b = simulate_fast(config, record_every=50), simulate_model(config, record=True)
     assert a.metrics == b.metrics and a.energies == b.energies
     assert (a.own_tasks == b.own_tasks).all() and a.final_state == b.final_state
     assert a.poses is not None and a.poses.shape == (4, 3, 5)
-    engine = simulate_fast(SimConfig(profile="sound", iterations=150, seed=7), record_every=50)
-    assert engine.poses is not None and engine.poses.shape == a.poses.shape
+    assert b.poses is not None and (a.poses == b.poses[::50]).all()
 
 
 def test_authors_noexp_in_the_simulator_is_authors_with_expiration_off() -> None:
     kw = {"iterations": 400, "seed": 3, "sensing_range": 0.3}
-    model = simulate_fast(SimConfig(profile="authors_noexp", **kw))
-    engine = simulate_fast(SimConfig(profile="authors", expiration=None, **kw))
-    assert model.metrics == engine.metrics
-    assert (model.own_tasks == engine.own_tasks).all()
+    noexp = simulate_fast(SimConfig(profile="authors_noexp", **kw))
+    off = simulate_fast(SimConfig(profile="authors", expiration=None, **kw))
+    assert noexp.metrics == off.metrics
+    assert (noexp.own_tasks == off.own_tasks).all()

@@ -18,7 +18,7 @@ from mrtm.reference_impl.config import SimConfig
 from mrtm.reference_impl.experiments import EXPERIMENTS
 from mrtm.reference_impl.fast import simulate_fast
 from mrtm.reference_impl.sim import METRICS, simulate_model
-from mrtm.tools.compare import RuleSimConfig, compare_rules
+from mrtm.tools.compare import compare_rules
 
 
 def test_verdicts_side_by_side_and_the_same_seeds() -> None:
@@ -43,29 +43,31 @@ def test_verdicts_side_by_side_and_the_same_seeds() -> None:
     assert "merge_commutative" in text and "<- differs" in text and "Treasures completed" in text
 
 
-def test_a_user_rule_runs_in_the_model_simulator() -> None:
+def test_a_user_rule_runs_in_the_engine_and_equals_the_model_simulator() -> None:
     comp = compare_rules(
         "mrtm.properties.examples:farther_keeps", "sound", trials=1, iterations=120,
         experiments=[5], run_check=False, jobs=1,
     )  # fmt: skip
     assert not comp.a.builtin and comp.b.builtin and comp.verdict_rows() == []
-    config = RuleSimConfig(**{**EXPERIMENTS[5].config("sound", 101, 120).to_dict(),
-                              "profile": "farther_keeps"}, rule=farther_keeps)  # fmt: skip
-    assert comp.a.trials[(5, 0)] == simulate_model(config).metrics
+    config = replace(
+        EXPERIMENTS[5].config("sound", 101, 120), profile="farther_keeps", rule=farther_keeps
+    )
+    assert comp.a.trials[(5, 0)] == simulate_model(config).metrics == simulate_fast(config).metrics
 
 
-def test_rule_sim_config_validates_and_never_runs_in_the_engine() -> None:
-    with pytest.raises(ConfigError):
-        RuleSimConfig(profile="x", rule=None)
+def test_a_config_with_a_rule_validates_and_runs_that_rule() -> None:
+    with pytest.raises(ConfigError, match="rule must be"):
+        SimConfig(profile="x", rule="sound")  # type: ignore[arg-type]
     with pytest.raises(ConfigError, match="sensing range"):
-        RuleSimConfig(profile="x", rule=farther_keeps, sensing_range=-1)
-    # a rule that borrows a built-in name is still not the built-in: no engine for it
+        SimConfig(profile="x", rule=farther_keeps, sensing_range=-1)
+    # a rule that borrows a built-in name is still its own rule, not the built-in
     impostor = Profile("sound", get_profile("sound").expiry, farther_keeps.merge, "")
-    config = RuleSimConfig(profile="sound", rule=impostor, iterations=200, seed=4)
+    config = SimConfig(profile="sound", rule=impostor, iterations=200, seed=4)
     assert config.protocol is impostor
     assert simulate_fast(config).metrics == simulate_model(config).metrics
     real = simulate_fast(replace(SimConfig(profile="sound"), iterations=200, seed=4))
     assert simulate_fast(config).own_tasks.shape == real.own_tasks.shape
+    assert config.to_dict()["profile"] == "sound" and "rule" not in config.to_dict()
 
 
 def test_cli_compare_prints_and_writes_json(
