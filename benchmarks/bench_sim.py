@@ -59,7 +59,7 @@ def main() -> None:
           f"(runs {', '.join(f'{w:.2f}' for w in walls)}; target <= 30 s)")
 
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache, "MRTM_CACHE_DIR": cache}
         t = time.perf_counter()
         subprocess.run([sys.executable, "-m", "mrtm", "reproduce", "--jobs", "2", "--no-plot",
                         "--out", os.path.join(cache, "out")], env=env, check=True, capture_output=True)

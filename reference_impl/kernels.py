@@ -205,10 +205,43 @@ def _fingerprint() -> str:
     return h.hexdigest()[:16]
 
 
-def generate(profile: Profile, params: Params) -> str:
+_HEADER = (
+    "from numba import njit\nfrom numba.extending import intrinsic\n\n"
+    "from mrtm.model.codegen import Program\nfrom mrtm.reference_impl.llvmgen import switched"
+)
+
+
+def generate_world(params: Params) -> str:
+    """The source of the module of the rule-independent steps (turn, heartbeat) for
+    ``params``: shared by every rule run with those parameters."""
+    n = params.n_robots
+    parts = [
+        f"# mrtm kernels (generator {GENERATOR_VERSION}, {_fingerprint()}): the task state "
+        f"machine and heartbeat, {n} robots. Generated from mrtm.model; do not edit.",
+        _HEADER,
+        _step(
+            "turn",
+            "I, D, E, C, A, R, hi, now, travelled",
+            ("hi",),
+            [((i,), _turn_body(params, n, i)) for i in range(n)],
+            ("before", "after", "target"),
+        ),
+        _step(
+            "heartbeat",
+            "I, D, hi, now, distance",
+            ("hi",),
+            [((i,), _heartbeat_body(n, i)) for i in range(n)],
+        ),
+    ]
+    return "\n\n".join(parts) + "\n"
+
+
+def generate(profile: Profile, params: Params, world: str = "") -> str:
     """The source of the kernel module of ``profile`` for ``params`` (deterministic).
 
-    It holds the traced programs as literals and builds numba functions from them.
+    It holds the traced programs as literals and builds numba functions from them;
+    ``world`` names the module of the rule-independent steps that the engine's loop,
+    compiled beside this module, calls as well.
 
     Raises
     ------
@@ -218,44 +251,23 @@ def generate(profile: Profile, params: Params) -> str:
     n = params.n_robots
     parts = [
         # No rule name here: two rules with the same definition share one module.
-        f"# mrtm kernels (generator {GENERATOR_VERSION}, {_fingerprint()}), {n} robots. "
-        "Generated from mrtm.model by mrtm.reference_impl.kernels; do not edit.",
-        "from numba import njit\nfrom numba.extending import intrinsic\n\n"
-        "from mrtm.model.codegen import Program\nfrom mrtm.reference_impl.llvmgen import switched",
-    ]
-    parts.append(
+        f"# mrtm kernels (generator {GENERATOR_VERSION}, {_fingerprint()}): expiry and "
+        f"merge, {n} robots, with {world or 'no world module'}. Generated from mrtm.model; "
+        "do not edit.",
+        _HEADER,
         _step(
             "expire",
             "I, D, h, now, threshold",
             ("h",),
             [((h,), _expire_body(profile, n, h)) for h in range(n)],
-        )
-    )
-    parts.append(
+        ),
         _step(
             "merge",
             "I, D, A, hi, hj, now",
             ("hi", "hj"),
             [((i, j), _merge_body(profile, n, i, j)) for i in range(n) for j in range(n) if i != j],
-        )
-    )
-    parts.append(
-        _step(
-            "turn",
-            "I, D, E, C, A, R, hi, now, travelled",
-            ("hi",),
-            [((i,), _turn_body(params, n, i)) for i in range(n)],
-            ("before", "after", "target"),
-        )
-    )
-    parts.append(
-        _step(
-            "heartbeat",
-            "I, D, hi, now, distance",
-            ("hi",),
-            [((i,), _heartbeat_body(n, i)) for i in range(n)],
-        )
-    )
+        ),
+    ]
     return "\n\n".join(parts) + "\n"
 
 
@@ -331,6 +343,30 @@ def _key(profile: Profile, params: Params) -> tuple[Any, ...]:
     return (profile.expiry.expire, profile.merge.merge, params)
 
 
+def _load(src: str) -> types.ModuleType:
+    """The module of generated source ``src`` (written to the cache, run from memory)."""
+    digest = hashlib.sha256(src.encode()).hexdigest()[:20]
+    name = f"mrtm_kernels_{digest}"
+    found = sys.modules.get(name)
+    if found is not None:
+        return found
+    path = _writable_dir() / f"{name}.py"
+    # numba keys its cache on the file's modification time: write only on change.
+    try:
+        same = path.read_text() == src
+    except OSError:
+        same = False
+    if not same:
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(src)
+        os.replace(tmp, path)
+    module = types.ModuleType(name)
+    module.__file__ = str(path)
+    exec(compile(src, str(path), "exec"), module.__dict__)  # our own generated source
+    sys.modules[name] = module
+    return module
+
+
 def compile_profile(profile: Profile, params: Params) -> Kernels:
     """The compiled kernels of ``profile`` for ``params`` (generated and cached once).
 
@@ -343,37 +379,22 @@ def compile_profile(profile: Profile, params: Params) -> Kernels:
     known = _BY_RULE.get(key)
     if known is not None:
         return known
-    src = generate(profile, params)
-    digest = hashlib.sha256(src.encode()).hexdigest()[:20]
     with _LOCK:
-        found = _LOADED.get(digest)
-        if found is not None:
-            _BY_RULE[key] = found
-            return found
-        name = f"mrtm_kernels_{digest}"
-        path = _writable_dir() / f"{name}.py"
-        # numba keys its cache on the file's modification time: write only on change.
-        try:
-            same = path.read_text() == src
-        except OSError:
-            same = False
-        if not same:
-            tmp = path.with_suffix(f".{os.getpid()}.tmp")
-            tmp.write_text(src)
-            os.replace(tmp, path)
-        module = types.ModuleType(name)
-        module.__file__ = str(path)
-        sys.modules[name] = module
-        exec(compile(src, str(path), "exec"), module.__dict__)  # our own generated source
-        k = Kernels(
-            module.expire,
-            module.merge,
-            module.turn,
-            module.heartbeat,
-            _bind_loop(module, path),
-            digest,
-            path,
-        )
-        _LOADED[digest] = k
-        _BY_RULE[key] = k
-        return k
+        world = _load(generate_world(params))
+        rules = _load(generate(profile, params, world.__name__))
+        found = _LOADED.get(rules.__name__)
+        if found is None:
+            rules.turn, rules.heartbeat = world.turn, world.heartbeat
+            path = Path(str(rules.__file__))
+            found = Kernels(
+                rules.expire,
+                rules.merge,
+                world.turn,
+                world.heartbeat,
+                _bind_loop(rules, path),
+                rules.__name__,
+                path,
+            )
+            _LOADED[rules.__name__] = found
+        _BY_RULE[key] = found
+        return found

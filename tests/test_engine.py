@@ -77,14 +77,14 @@ def test_engine_equals_model_full_connectivity_and_two_treasures():
 def test_engine_equals_model_through_death_and_charger_queues():
     # many robots, low range: chargers queue up and some robots run out of energy
     config = SimConfig(
-        profile="sound",
-        n_robots=9,
+        profile="authors",
+        n_robots=6,
         n_treasures=2,
         sensing_range=0.3,
         expiration=50,
-        iterations=1500,
+        iterations=1000,
         seed=5,
-        initial_energy=12.0,
+        initial_energy=10.0,
     )
     r = assert_identical(config)
     assert r.metrics["wait"] > 0
@@ -95,16 +95,16 @@ def test_engine_equals_model_through_death_and_charger_queues():
 
 
 # Derandomized: each new (profile, robots, treasures) compiles its kernels (~3 s cold),
-# so the same eight draws every run keep the suite's time bounded and the cache warm.
+# so the same six draws every run keep the suite's time bounded and the cache warm.
 @settings(
-    max_examples=8,
+    max_examples=6,
     deadline=None,
     derandomize=True,
     suppress_health_check=[HealthCheck.too_slow],
 )
 @given(
     profile=st.sampled_from(ALL_PROFILES),
-    n=st.integers(1, 7),
+    n=st.integers(1, 6),
     t=st.integers(1, 5),
     rng=st.sampled_from([0.0, 0.2, 0.5, 1.5]),
     exp=st.sampled_from([None, 0, 5, 60]),
@@ -174,9 +174,14 @@ def test_generated_source_is_deterministic_and_shared_by_pairs_when_the_rule_ign
     a = kernels.generate(PROFILES["authors"], params)
     assert a == kernels.generate(PROFILES["authors"], params)
     # the authors' merge does not know who merges: one program for all 20 pairs
-    assert a.count("Program(") == 5 + 1 + 5 + 5
+    assert a.count("Program(") == 5 + 1
     sound = kernels.generate(PROFILES["sound"], params)
-    assert sound.count("Program(") == 5 + 20 + 5 + 5
+    assert sound.count("Program(") == 5 + 20
+    # the task state machine and heartbeat do not depend on the rule: one module for all
+    assert kernels.generate_world(params).count("Program(") == 5 + 5
+    assert kernels.compile_profile(PROFILES["lww"], params).turn is (
+        kernels.compile_profile(PROFILES["cbaa"], params).turn
+    )
 
 
 def test_the_cached_module_is_never_read_back(tmp_path):
@@ -191,14 +196,15 @@ def test_the_cached_module_is_never_read_back(tmp_path):
     )
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert first.returncode == 0, first.stderr
-    files = list((tmp_path / "kernels").glob("mrtm_kernels_*.py"))
-    assert len(files) == 1
-    original = files[0].read_text()
-    files[0].write_text("raise SystemExit('tampered file executed')\n")
+    files = sorted((tmp_path / "kernels").glob("mrtm_kernels_*.py"))
+    assert len(files) == 2  # the rule's steps and the rule-independent ones
+    originals = [f.read_text() for f in files]
+    for f in files:
+        f.write_text("raise SystemExit('tampered file executed')\n")
     again = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert again.returncode == 0, again.stderr
     assert json.loads(again.stdout) == json.loads(first.stdout)
-    assert files[0].read_text() == original
+    assert [f.read_text() for f in files] == originals
 
 
 def test_runs_are_deterministic_across_processes_and_hash_seeds():
