@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -88,7 +89,8 @@ def main() -> None:
             subprocess.run(["git", "-C", str(repo), "worktree", "add", "-q", "--detach", tree,
                             args.baseline], check=True)  # fmt: skip
             try:
-                base = run(BASELINE, [tree, str(args.repeat)], dict(os.environ))
+                runs = [run(BASELINE, [tree, str(args.repeat)], dict(os.environ)) for _ in range(3)]
+                base = {k: statistics.median(r[k] for r in runs) for k in runs[0]}
             finally:
                 subprocess.run(["git", "-C", str(repo), "worktree", "remove", "--force", tree],
                                check=False)  # fmt: skip
@@ -100,15 +102,21 @@ def main() -> None:
         rows = {}
         for spec in RULES:
             cold = run(TRIAL, [spec, "1"], env)
-            warm = run(TRIAL, [spec, str(args.repeat)], env)
-            rows[spec] = (cold["first"], warm["first"], warm["median"])
+            # A process's speed varies on this VM (one in five runs ~1.6x slower, in
+            # every rule alike): the median over three processes.
+            warm = [run(TRIAL, [spec, str(args.repeat)], env) for _ in range(3)]
+            rows[spec] = (
+                cold["first"],
+                statistics.median(w["first"] for w in warm),
+                statistics.median(w["median"] for w in warm),
+            )
         ref = base.get("authors", rows["authors"][2])
         for spec, (c, w, m) in rows.items():
             print(f"{spec:<40} {c:>11.2f}s {w:>9.2f}s {m:>9.4f}s {m / ref:>9.2f}x")
         worst = max(m / ref for _, _, m in rows.values())
         which = "the hand-written engine's" if base else "this engine's"
         print(f"slowest rule: {worst:.2f}x {which} authors trial (target <= 2x); "
-              f"medians of {args.repeat}")
+              f"medians of {args.repeat} trials in each of 3 processes")
 
 
 if __name__ == "__main__":
