@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -50,26 +51,57 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+#: Exit codes, for every command: 0 ok, 1 a result differs from what was expected
+#: (a drifted verdict, a violation that did not reproduce), 2 a usage error (bad flag,
+#: bad file, unwritable output, a rule that fails to import), 130 interrupted (Ctrl-C;
+#: what finished is kept), 70 an internal error (a bug in mrtm: please report it).
+EXIT_INTERNAL = 70
+EXIT_INTERRUPTED = 130
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors
-        return int(exc.code or 0)
+        return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
+    name = f"mrtm {args.command}"
     try:
         return int(args.func(args) or 0)
     except MrtmError as exc:
-        print(f"mrtm {args.command}: error: {exc}", file=sys.stderr)
+        _say(f"{name}: error: {exc}")
         return getattr(exc, "exit_code", EXIT_USAGE)
-    except (FileNotFoundError, IsADirectoryError, PermissionError) as exc:
-        print(f"mrtm {args.command}: error: {exc.strerror}: {exc.filename}", file=sys.stderr)
-        return EXIT_USAGE
     except KeyboardInterrupt:
-        print(f"mrtm {args.command}: interrupted", file=sys.stderr)
-        return 130
+        _say(f"{name}: interrupted (what finished is kept)")
+        return EXIT_INTERRUPTED
+    except OSError as exc:  # a file or folder the user named: unreadable, unwritable, full
+        where = f": {exc.filename}" if exc.filename else ""
+        _say(f"{name}: error: {exc.strerror or exc}{where}")
+        return EXIT_USAGE
+    except UnicodeDecodeError as exc:
+        _say(f"{name}: error: an input file is not UTF-8 text ({exc.reason} at byte {exc.start})")
+        return EXIT_USAGE
+    except (RecursionError, MemoryError) as exc:
+        _say(f"{name}: error: the input is too large or too deeply nested ({type(exc).__name__})")
+        return EXIT_USAGE
+    except Exception as exc:  # a bug, not the user's fault: one line, the traceback on request
+        if os.environ.get("MRTM_DEBUG"):
+            raise
+        _say(
+            f"{name}: internal error: {type(exc).__name__}: {exc} "
+            "(a bug in mrtm; MRTM_DEBUG=1 shows the traceback)"
+        )
+        return EXIT_INTERNAL
+
+
+def _say(line: str) -> None:
+    try:
+        print(line, file=sys.stderr)
+    except (OSError, ValueError):  # stderr closed: nothing left to tell
+        pass
 
 
 if __name__ == "__main__":

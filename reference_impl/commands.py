@@ -4,16 +4,29 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 from typing import Any
 
 from mrtm.model import ConfigError, connectivity_graph, graph_links, profile_names, resolve_rule
 from mrtm.model.codegen import UncompilableRule
+from mrtm.model.outputs import (
+    MAX_COUNT,
+    STDOUT,
+    int_in,
+    iterations,
+    nonneg_float,
+    output_dir,
+    output_file,
+    positive_float,
+    trials,
+    write_json,
+)
 
-from .config import SimConfig
+from .config import MAX_ROBOTS, SimConfig
 from .experiments import parse_experiments, run_experiments, summarize
 from .progress import Progress
-from .report import format_table, plot, report_dict, write_csv, write_json
+from .report import format_table, plot, report_dict, write_csv
 from .sim import METRICS, LinkSchedule, simulate_model
 
 
@@ -24,40 +37,33 @@ def _expiration(text: str) -> int | None:
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer or 'off', got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be non-negative, got {value}")
-    return value
-
-
-def positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    if not 0 <= value <= MAX_COUNT:
+        raise argparse.ArgumentTypeError(f"must be in 0..{MAX_COUNT:,} or 'off', got {value}")
     return value
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("reproduce", help="run the paper's six experiments and compare with Table 2")
     p.add_argument("--experiments", default="all", help="comma-separated numbers 1..6 or 'all'")
-    p.add_argument("--trials", type=positive_int, default=20, help="trials per experiment (20)")
-    p.add_argument("--iterations", type=positive_int, default=10_000, help="iterations per trial")
+    p.add_argument("--trials", type=trials, default=20, help="trials per experiment (20)")
+    p.add_argument("--iterations", type=iterations, default=10_000, help="iterations per trial")
     p.add_argument("--profile", default="authors", help=f"one of {profile_names()}")
     p.add_argument(
         "--rule",
         help="a user's rule module:attr (a Profile or MergeRule) instead of --profile",
     )
-    p.add_argument("--seed", type=int, default=101, help="trial k uses seed SEED+k (101)")
-    p.add_argument("--jobs", type=positive_int, default=1, help="worker processes (CPU cores)")
+    p.add_argument(
+        "--seed", type=int_in(0, 2**32 - 1_000_001), default=101,
+        help="trial k uses seed SEED+k (101)",
+    )  # fmt: skip
+    p.add_argument("--jobs", type=int_in(1, 256), default=1, help="worker processes (CPU cores)")
     p.add_argument(
         "--out",
         type=Path,
         default=Path("mrtm-out/reproduce"),
         help="folder for trials.jsonl (resumable), table2.csv/json, table2.png",
     )
-    p.add_argument("--json", type=Path, help="also write the JSON report here")
+    p.add_argument("--json", help="also write the JSON report here ('-': standard output)")
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
     p.set_defaults(func=cmd_reproduce)
 
@@ -67,15 +73,17 @@ def register(sub: Any) -> None:
         "--rule",
         help="a user's rule module:attr (a Profile or MergeRule) instead of --profile",
     )
-    s.add_argument("--robots", type=int, default=5, help="number of robots N")
-    s.add_argument("--treasures", type=int, default=5, help="number of treasures T (1..5)")
+    s.add_argument("--robots", type=int_in(1, MAX_ROBOTS), default=5, help="number of robots N")
+    s.add_argument("--treasures", type=int_in(1, 5), default=5, help="number of treasures T (1..5)")
     s.add_argument(
-        "--range", type=float, default=0.5, dest="sensing_range", help="sensing range (m)"
+        "--range", type=nonneg_float, default=0.5, dest="sensing_range", help="sensing range (m)"
     )
     s.add_argument("--expiration", type=_expiration, default=300, help="threshold or 'off'")
-    s.add_argument("--iterations", type=int, default=10_000)
-    s.add_argument("--seed", type=int, default=101)
-    s.add_argument("--energy", type=float, default=50.0, help="initial energy of every robot")
+    s.add_argument("--iterations", type=iterations, default=10_000)
+    s.add_argument("--seed", type=int_in(0, 2**32 - 1), default=101)
+    s.add_argument(
+        "--energy", type=positive_float, default=50.0, help="initial energy of every robot"
+    )
     s.add_argument(
         "--links", type=Path, help="JSON link schedule (a list of link lists per iteration)"
     )
@@ -87,8 +95,8 @@ def register(sub: Any) -> None:
         "model stepped action by action (for rules the compiler cannot follow)",
     )
     s.add_argument("--render", type=Path, help="draw the run to FILE.png or animate it to FILE.gif")
-    s.add_argument("--frames", type=positive_int, default=50, help="frames of a GIF (50)")
-    s.add_argument("--json", type=Path, help="write the metrics as JSON")
+    s.add_argument("--frames", type=int_in(1, 1000), default=50, help="frames of a GIF (50)")
+    s.add_argument("--json", help="write the metrics as JSON ('-': standard output)")
     s.set_defaults(func=cmd_simulate)
 
 
@@ -109,7 +117,10 @@ def _uncompilable(exc: UncompilableRule, label: str) -> ConfigError:
 def cmd_reproduce(args: argparse.Namespace) -> int:
     experiments = parse_experiments(args.experiments)
     label, rule = _rule(args)
-    args.out.mkdir(parents=True, exist_ok=True)
+    out = output_dir(args.out, "--out")
+    json_out = output_file(args.json, "--json")
+    to_stdout = args.json == STDOUT
+    say = sys.stderr if to_stdout else sys.stdout
     try:
         results = run_experiments(
             experiments,
@@ -118,9 +129,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             label,
             args.seed,
             args.jobs,
-            args.out,
+            out,
             Progress("reproduce"),
             rule=rule,
+            say=lambda line: print(line, file=sys.stderr),
         )
     except UncompilableRule as exc:
         raise ConfigError(f"the compiled engine cannot run {label}: {exc}") from None
@@ -132,30 +144,34 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         "seed": args.seed,
     }
     data = report_dict(cells, results, meta)
-    print(format_table(cells, results))
-    write_csv(cells, args.out / "table2.csv")
-    write_json(data, args.out / "table2.json")
-    if args.json:
-        write_json(data, args.json)
-    written = [args.out / "table2.csv", args.out / "table2.json"]
+    print(format_table(cells, results), file=say)
+    write_csv(cells, out / "table2.csv")
+    write_json(out / "table2.json", data)
+    if to_stdout or json_out is not None:
+        write_json(args.json, data)
+    written = [out / "table2.csv", out / "table2.json"]
     if not args.no_plot:
         plot(
             cells,
             results,
-            args.out / "table2.png",
+            out / "table2.png",
             f"mrtm ({label}, {args.trials} trials) vs the paper's Table 2",
         )
-        written.append(args.out / "table2.png")
-    print("wrote " + ", ".join(str(p) for p in written))
+        written.append(out / "table2.png")
+    print("wrote " + ", ".join(str(p) for p in written), file=say)
     return 0
 
 
 def load_link_schedule(path: Path, n: int) -> LinkSchedule:
     """A JSON list (one entry per iteration) of lists of [i, j] pairs; validated."""
     try:
-        raw = json.loads(path.read_text())
+        raw = json.loads(path.read_bytes().decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ConfigError(f"{path}: not UTF-8 text") from None
     except json.JSONDecodeError as exc:
         raise ConfigError(f"{path}: not JSON ({exc.msg} at line {exc.lineno})") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply to be a link schedule") from None
     if not isinstance(raw, list) or not raw:
         raise ConfigError(f"{path}: expected a non-empty list of link lists")
     out = []
@@ -195,6 +211,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     schedule = load_link_schedule(args.links, config.n_robots) if args.links else None
     if args.render and args.render.suffix.lower() not in (".png", ".gif"):
         raise ConfigError(f"--render takes a .png or .gif file, got {args.render}")
+    output_file(args.render, "--render")
+    json_out = output_file(args.json, "--json")
+    say = sys.stderr if args.json == STDOUT else sys.stdout
     gif = args.render is not None and args.render.suffix.lower() == ".gif"
     every = max(1, config.iterations // (args.frames if gif else 2000))
     if args.engine == "model":
@@ -205,23 +224,29 @@ def cmd_simulate(args: argparse.Namespace) -> int:
             result.poses = result.poses[::every]
     else:
         try:
-            result = simulate_fast(config, schedule, record_every=every if args.render else 0)
+            result = simulate_fast(
+                config,
+                schedule,
+                record_every=every if args.render else 0,
+                progress=_iter_progress(config.iterations),
+            )
         except UncompilableRule as exc:
             raise _uncompilable(exc, label) from None
     for m in METRICS:
         print(
             f"{m:<11} {result.metrics[m]:.4f}"
             if m == "dist"
-            else f"{m:<11} {result.metrics[m]:.0f}"
+            else f"{m:<11} {result.metrics[m]:.0f}",
+            file=say,
         )
-    print("energies   " + " ".join(f"{e:.3f}" for e in result.energies))
-    if args.json:
+    print("energies   " + " ".join(f"{e:.3f}" for e in result.energies), file=say)
+    if args.json == STDOUT or json_out is not None:
         payload = {
             "config": config.to_dict(),
             "metrics": result.metrics,
             "energies": result.energies,
         }
-        args.json.write_text(json.dumps(payload, indent=2) + "\n")
+        write_json(args.json, payload)
     if args.render:
         from .render import render_gif, render_png
 
@@ -234,7 +259,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         (render_gif if args.render.suffix.lower() == ".gif" else render_png)(
             result, args.render, links_at, every
         )
-        print(f"wrote {args.render}")
+        print(f"wrote {args.render}", file=say)
     return 0
 
 

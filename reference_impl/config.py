@@ -7,11 +7,13 @@ from dataclasses import dataclass, fields
 from typing import Any
 
 from mrtm.model import ConfigError, Params, Profile, get_profile
+from mrtm.model.outputs import MAX_COUNT, MAX_ITERATIONS
 
 from .world import Layout
 
-#: The grid of Robotarium's initial-condition generator has 12 x 7 cells.
-MAX_ROBOTS = 84
+#: The grid of Robotarium's initial-condition generator has 12 x 7 cells and wants more
+#: cells than robots.
+MAX_ROBOTS = 83
 
 
 @dataclass(frozen=True)
@@ -62,12 +64,16 @@ class SimConfig:
         r = self.sensing_range
         if isinstance(r, bool) or not isinstance(r, int | float) or not math.isfinite(r) or r < 0:
             raise ConfigError(f"sensing range must be a non-negative number, got {r!r}")
-        if self.expiration is not None and (not _is_int(self.expiration) or self.expiration < 0):
+        if self.expiration is not None and (
+            not _is_int(self.expiration) or not 0 <= self.expiration <= MAX_COUNT
+        ):
             raise ConfigError(
-                f"expiration must be a non-negative integer or None, got {self.expiration!r}"
+                f"expiration must be an integer in 0..{MAX_COUNT} or None, got {self.expiration!r}"
             )
-        if not _is_int(self.iterations) or self.iterations < 0:
-            raise ConfigError(f"iterations must be a non-negative integer, got {self.iterations!r}")
+        if not _is_int(self.iterations) or not 0 <= self.iterations <= MAX_ITERATIONS:
+            raise ConfigError(
+                f"iterations must be an integer in 0..{MAX_ITERATIONS:,}, got {self.iterations!r}"
+            )
         e = self.initial_energy
         if isinstance(e, bool) or not isinstance(e, int | float) or not math.isfinite(e) or e <= 0:
             raise ConfigError(f"initial energy must be a positive number, got {e!r}")

@@ -9,10 +9,15 @@ deviations and differences in standard errors.
 
 from __future__ import annotations
 
+import fcntl
+import itertools
 import json
 import math
 import multiprocessing
+import os
+import signal
 from collections.abc import Callable, Iterable, Iterator
+from contextlib import contextmanager
 from dataclasses import asdict, dataclass
 from functools import cache
 from importlib import resources
@@ -133,26 +138,67 @@ def _run_one(task: tuple[int, int, int, str, int]) -> TrialResult:
     return TrialResult(number, trial, seed, profile, iterations, result.metrics)
 
 
+def _parse_line(line: str) -> TrialResult | None:
+    try:
+        d = json.loads(line)
+        return TrialResult(
+            int(d["experiment"]),
+            int(d["trial"]),
+            int(d["seed"]),
+            str(d["profile"]),
+            int(d["iterations"]),
+            {m: float(d["metrics"][m]) for m in METRICS},
+        )
+    except (ValueError, KeyError, TypeError, AttributeError):
+        return None
+
+
 def load_done(path: Path) -> dict[tuple[int, int, int, str, int], TrialResult]:
-    """Trials already in ``trials.jsonl`` (a torn last line from an interruption is skipped)."""
+    """Trials already in ``trials.jsonl`` (a torn line from an interruption is skipped)."""
     done: dict[tuple[int, int, int, str, int], TrialResult] = {}
     if not path.exists():
         return done
-    for line in path.read_text().splitlines():
-        try:
-            d = json.loads(line)
-            r = TrialResult(
-                int(d["experiment"]),
-                int(d["trial"]),
-                int(d["seed"]),
-                str(d["profile"]),
-                int(d["iterations"]),
-                {m: float(d["metrics"][m]) for m in METRICS},
-            )
-        except (ValueError, KeyError, TypeError):
-            continue
-        done[r.key()] = r
+    for line in path.read_text(errors="replace").splitlines():
+        r = _parse_line(line)
+        if r is not None:
+            done[r.key()] = r
     return done
+
+
+def _repair(log: Path) -> int:
+    """Rewrite ``trials.jsonl`` without its torn or foreign lines; how many were dropped."""
+    if not log.exists():
+        return 0
+    lines = log.read_text(errors="replace").splitlines()
+    good = [ln for ln in lines if _parse_line(ln) is not None]
+    torn = not log.read_bytes().endswith(b"\n") and bool(lines)
+    if len(good) == len(lines) and not torn:
+        return 0
+    tmp = log.with_suffix(".jsonl.tmp")
+    tmp.write_text("".join(ln + "\n" for ln in good))
+    os.replace(tmp, log)
+    return len(lines) - len(good)
+
+
+@contextmanager
+def _claim(folder: Path | None) -> Iterator[None]:
+    """Hold ``folder``'s lock for the run: a second run into it stops at once."""
+    if folder is None:
+        yield
+        return
+    folder.mkdir(parents=True, exist_ok=True)
+    with (folder / ".mrtm.lock").open("a+") as f:
+        try:
+            fcntl.flock(f, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise ConfigError(
+                f"{folder}: another mrtm run is writing there now; wait for it or give "
+                "another --out"
+            ) from None
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
 
 
 def run_experiments(
@@ -165,53 +211,79 @@ def run_experiments(
     out: Path | None = None,
     progress: Callable[[int, int], None] | None = None,
     rule: Profile | None = None,
+    say: Callable[[str], None] | None = None,
 ) -> list[TrialResult]:
     """Run (or resume) the experiments; trial ``k`` of every experiment uses seed ``seed + k``.
 
     ``rule``: a user's rule to run under the label ``profile`` (results are resumed by
-    that label).  Returns every trial's result, finished and resumed alike, in
-    (experiment, trial) order.
+    that label).  ``out`` is claimed for the run (a second run into it is refused), its
+    ``trials.jsonl`` repaired of torn lines and appended to as trials finish; ``say``
+    hears what was resumed.  Returns every trial's result, finished and resumed alike,
+    in (experiment, trial) order.
     """
     if trials < 1:
         raise ConfigError(f"trials must be at least 1, got {trials}")
     if jobs < 1:
         raise ConfigError(f"jobs must be at least 1, got {jobs}")
+    experiments = list(experiments)
     SimConfig(profile=profile, rule=rule, iterations=iterations, seed=seed)  # validates early
     _RULES.clear()
     if rule is not None:
         _RULES[profile] = rule
-    tasks = [(e, k, seed + k, profile, iterations) for e in experiments for k in range(trials)]
+    total = len(experiments) * trials
+
+    def tasks() -> Iterator[tuple[int, int, int, str, int]]:  # lazily: trials may be many
+        for e in experiments:
+            for k in range(trials):
+                yield (e, k, seed + k, profile, iterations)
+
     log = out / "trials.jsonl" if out is not None else None
-    done = load_done(log) if log is not None else {}
-    if log is not None and log.exists() and not log.read_bytes().endswith(b"\n"):
-        with log.open("a") as f:  # close a line torn by an interruption
-            f.write("\n")
-    todo = [t for t in tasks if t not in done]
-    results = {t: done[t] for t in tasks if t in done}
-    if progress is not None:
-        progress(len(results), len(tasks))
-    for r in _execute(todo, jobs):
-        results[r.key()] = r
-        if log is not None:
-            log.parent.mkdir(parents=True, exist_ok=True)
-            with log.open("a") as f:
-                f.write(json.dumps(asdict(r)) + "\n")
+    with _claim(out):
+        dropped = _repair(log) if log is not None else 0
+        done = load_done(log) if log is not None else {}
+        results = {t: done[t] for t in tasks() if t in done}
+        if say is not None and (results or dropped):
+            msg = f"resumed {len(results)} of {total} trials from {log}"
+            say(msg + (f" ({dropped} torn line(s) dropped)" if dropped else ""))
         if progress is not None:
-            progress(len(results), len(tasks))
-    return [results[t] for t in tasks]
+            progress(len(results), total)
+        todo = (t for t in tasks() if t not in results)
+        for r in _execute(todo, jobs, experiments):
+            results[r.key()] = r
+            if log is not None:
+                with log.open("a") as f:
+                    f.write(json.dumps(asdict(r)) + "\n")
+            if progress is not None:
+                progress(len(results), total)
+    return [results[t] for t in tasks()]
 
 
-def _execute(todo: list[tuple[int, int, int, str, int]], jobs: int) -> Iterator[TrialResult]:
-    if jobs == 1 or len(todo) <= 1:
-        yield from map(_run_one, todo)
+def _quiet_worker() -> None:
+    # Ctrl-C goes to the whole process group: the parent alone handles it
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _execute(
+    todo: Iterator[tuple[int, int, int, str, int]], jobs: int, experiments: list[int]
+) -> Iterator[TrialResult]:
+    first = next(todo, None)
+    if first is None:
+        return
+    rest = itertools.chain([first], todo)
+    if jobs == 1:
+        yield from map(_run_one, rest)
         return
     # fork shares the compiled kernels: compile (or load) each world's once, here
-    worlds = {EXPERIMENTS[t[0]].n_treasures: t[0] for t in todo}
-    for e in sorted(worlds.values()):
-        _run_one((e, 0, 0, todo[0][3], 1))
+    for e in sorted({EXPERIMENTS[n].n_treasures: n for n in experiments}.values()):
+        _run_one((e, 0, 0, first[3], 1))
     ctx = multiprocessing.get_context("fork")
-    with ctx.Pool(min(jobs, len(todo))) as pool:
-        yield from pool.imap_unordered(_run_one, todo)
+    pool = ctx.Pool(jobs, initializer=_quiet_worker)
+    try:
+        yield from pool.imap_unordered(_run_one, rest, chunksize=1)
+        pool.close()
+    finally:
+        pool.terminate()
+        pool.join()
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,16 @@ from collections.abc import Callable
 
 import numpy as np
 
-from mrtm.model import Model, Receipt, RobotState, Schedule, State, TaskType, normalize_links
+from mrtm.model import (
+    ConfigError,
+    Model,
+    Receipt,
+    RobotState,
+    Schedule,
+    State,
+    TaskType,
+    normalize_links,
+)
 
 from . import engine, kernels
 from .config import SimConfig
@@ -21,6 +30,8 @@ from .sim import LinkSchedule, RunResult, place_table, start_poses
 
 #: Iterations per call into the engine: progress and Ctrl-C are handled in between.
 CHUNK = 2_000
+#: The largest own-task and pose logs a run may allocate.
+MAX_LOG_BYTES = 4_000_000_000
 
 
 def _arrays(state: State) -> tuple[np.ndarray, np.ndarray]:
@@ -98,6 +109,14 @@ def simulate_fast(
         If the profile's rules cannot be compiled (run them with ``simulate_model``).
     """
     p = config.params
+    n_log = config.iterations // record_every + 1 if record_every > 0 else 0
+    need = (config.iterations + 1) * config.n_robots + n_log * 3 * config.n_robots * 8
+    if need > MAX_LOG_BYTES:
+        raise ConfigError(
+            f"{config.iterations:,} iterations of {config.n_robots} robots need "
+            f"{need / 1e9:.1f} GB of logs; at most {MAX_LOG_BYTES / 1e9:.0f} GB: run fewer "
+            "iterations (or record fewer poses)"
+        )
     compiled = kernels.compile_profile(config.protocol, p)
     model = Model(p, config.protocol)
     state = model.init_state()
@@ -113,7 +132,6 @@ def simulate_fast(
     metrics = np.zeros(len(engine.METRICS))
     iterations = config.iterations
     own = np.empty((iterations + 1, n), np.int8)
-    n_log = iterations // record_every + 1 if record_every > 0 else 0
     pose_log = np.zeros((n_log, 3, n))
     imposed = _imposed(n, link_schedule)
     places = place_table(config.layout)

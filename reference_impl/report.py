@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import json
 from collections.abc import Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -78,10 +77,6 @@ def write_csv(cells: Sequence[Cell], path: Path) -> None:
         w.writerow(["experiment", "metric", "n", "mean", "std", "paper_mean", "paper_std", "z"])
         for c in cells:
             w.writerow([c.experiment, c.metric, c.n, c.mean, c.std, c.paper_mean, c.paper_std, c.z])
-
-
-def write_json(data: dict[str, Any], path: Path) -> None:
-    path.write_text(json.dumps(data, indent=2) + "\n")
 
 
 def plot(cells: Sequence[Cell], results: Sequence[TrialResult], path: Path, title: str) -> None:

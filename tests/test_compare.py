@@ -94,7 +94,9 @@ def test_cli_compare_prints_and_writes_json(
         (["compare", "sound", "nope"], "available=["),
         (["compare", "sound", "lww", "--no-check", "--no-metrics"], "nothing to compare"),
         (["compare", "sound", "lww", "--experiments", "9"], "unknown experiment"),
-        (["compare", "sound", "lww", "--trials", "0"], "must be at least 1"),
+        (["compare", "sound", "lww", "--trials", "0"], "must be in 1..1,000,000"),
+        (["compare", "sound", "lww", "--budget", "nan"], "must be a finite number above 0"),
+        (["compare", "sound", ""], "empty rule name"),
         (["compare", "sound", "no_such_module_xyz:r"], "cannot import"),
     ],
 )

@@ -19,17 +19,26 @@ def mrtm(*args, check=True):
 @pytest.mark.parametrize(
     "args, message",
     [
-        (["simulate", "--range", "-1"], "sensing range must be a non-negative number"),
-        (["simulate", "--robots", "0"], "n_robots must be 1..84"),
+        (["simulate", "--range", "-1"], "--range: must be a finite number of at least 0"),
+        (["simulate", "--range", "nan"], "--range: must be a finite number"),
+        (["simulate", "--robots", "0"], "--robots: must be in 1..83"),
+        (["simulate", "--robots", "84"], "--robots: must be in 1..83"),
+        (["simulate", "--iterations", str(10**12)], "--iterations: must be in 1..100,000,000"),
+        (["simulate", "--expiration", str(10**30)], "--expiration: must be in 0.."),
         (["simulate", "--profile", "nope"], "available=['authors', 'authors_noexp', 'cbaa', 'lease', 'lww', 'printed', 'sound']"),
-        (["simulate", "--treasures", "6"], "n_treasures must be 1..5"),
+        (["simulate", "--treasures", "6"], "--treasures: must be in 1..5"),
         (["simulate", "--expiration", "soon"], "expected an integer or 'off'"),
         (["simulate", "--render", "x.jpg", "--iterations", "5"], "--render takes a .png or .gif"),
         (
             ["reproduce", "--experiments", "7"],
             "unknown experiment '7'; available=[1, 2, 3, 4, 5, 6]",
         ),
-        (["reproduce", "--trials", "0"], "must be at least 1"),
+        (["reproduce", "--trials", "0"], "must be in 1..1,000,000"),
+        (["reproduce", "--trials", str(10**12)], "must be in 1..1,000,000"),
+        (["simulate", "--rule", ""], "empty rule name"),
+        (["simulate", "--rule", ":"], "bad rule spec"),
+        (["simulate", "--rule", "./x.py:y"], "x:y for ./x.py"),
+        (["simulate", "--json", "/proc/version/x.json"], "is a file, not a folder"),
     ],
 )
 def test_bad_configurations_end_in_one_line(args, message, capsys):

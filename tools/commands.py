@@ -3,14 +3,23 @@
 from __future__ import annotations
 
 import argparse
-import json
+import sys
 from pathlib import Path
 from typing import Any
 
-from mrtm.model import ConfigError
+from mrtm.model import ConfigError, resolve_rule
+from mrtm.model.outputs import (
+    STDOUT,
+    int_in,
+    iterations,
+    output_dir,
+    output_file,
+    positive_float,
+    trials,
+    write_json,
+)
 from mrtm.properties import property_names
 from mrtm.properties.check import DEFAULT_BUDGET
-from mrtm.reference_impl.commands import positive_int  # the shared argparse type
 from mrtm.reference_impl.experiments import parse_experiments
 from mrtm.traces.format import write_trace
 
@@ -24,21 +33,25 @@ def register(subparsers: Any) -> None:
         help="two rules side by side: property verdicts and Table 2 metrics on the same seeds",
         description="Check two rules (profile names or MODULE:ATTR) with the property catalog "
         "and run both in the paper's six experiments on the same seeds, then print the "
-        "verdicts and the Table 2 metrics side by side.  The default run is short "
-        f"({DEFAULT_TRIALS} trials of {DEFAULT_ITERATIONS} iterations); scale it with "
-        "--trials and --iterations (the paper: 20 x 10000).",
+        "verdicts and the Table 2 metrics side by side.  The default run is the paper's "
+        f"size ({DEFAULT_TRIALS} trials of {DEFAULT_ITERATIONS} iterations per experiment).  "
+        "Exit 0: compared (whether or not the rules differ), 2: usage error, 130: "
+        "interrupted.",
     )
     p.add_argument("rule_a", metavar="RULE_A", help="profile name or MODULE:ATTR")
     p.add_argument("rule_b", metavar="RULE_B", help="profile name or MODULE:ATTR")
-    p.add_argument("--trials", type=positive_int, default=DEFAULT_TRIALS, help="trials per experiment")
+    p.add_argument("--trials", type=trials, default=DEFAULT_TRIALS, help="trials per experiment")
     p.add_argument(
-        "--iterations", type=positive_int, default=DEFAULT_ITERATIONS, help="iterations per trial"
+        "--iterations", type=iterations, default=DEFAULT_ITERATIONS, help="iterations per trial"
     )
     p.add_argument("--experiments", default="all", help="comma-separated numbers 1..6 or 'all'")
-    p.add_argument("--seed", type=int, default=101, help="trial k uses seed SEED+k (101)")
+    p.add_argument(
+        "--seed", type=int_in(0, 2**32 - 1_000_001), default=101,
+        help="trial k uses seed SEED+k (101)",
+    )  # fmt: skip
     p.add_argument(
         "--budget",
-        type=float,
+        type=positive_float,
         default=DEFAULT_BUDGET,
         metavar="SECONDS",
         help="check budget per rule",
@@ -50,10 +63,12 @@ def register(subparsers: Any) -> None:
         metavar="NAME",
         help=f"subset of the catalog (default: all): {', '.join(property_names())}",
     )
-    p.add_argument("--jobs", type=positive_int, default=2, help="worker processes (2)")
+    p.add_argument("--jobs", type=int_in(1, 256), default=2, help="worker processes (2)")
     p.add_argument("--no-check", action="store_true", help="metrics only")
     p.add_argument("--no-metrics", action="store_true", help="verdicts only")
-    p.add_argument("--json", type=Path, metavar="FILE", help="write the comparison as JSON")
+    p.add_argument(
+        "--json", metavar="FILE", help="write the comparison as JSON ('-': standard output)"
+    )
     p.add_argument("--traces", type=Path, metavar="DIR", help="write the traces of violations")
     p.set_defaults(func=run_compare)
 
@@ -61,6 +76,12 @@ def register(subparsers: Any) -> None:
 def run_compare(args: argparse.Namespace) -> int:
     if args.no_check and args.no_metrics:
         raise ConfigError("--no-check and --no-metrics leave nothing to compare")
+    for rule in (args.rule_a, args.rule_b):
+        resolve_rule(rule)
+    json_out = output_file(args.json, "--json")
+    if args.traces:
+        output_dir(args.traces, "--traces")
+    say = sys.stderr if args.json == STDOUT else sys.stdout
     comp = compare_rules(
         args.rule_a,
         args.rule_b,
@@ -75,7 +96,7 @@ def run_compare(args: argparse.Namespace) -> int:
         run_check=not args.no_check,
         run_metrics=not args.no_metrics,
     )
-    print(comp.format())
+    print(comp.format(), file=say)
     written = []
     if args.traces:
         for report in (comp.a.report, comp.b.report):
@@ -83,10 +104,8 @@ def run_compare(args: argparse.Namespace) -> int:
                 if v.verdict == "violated" and v.counterexample is not None:
                     path = trace_path(args.traces, report.target, v.property)
                     written.append(write_trace(path, v.counterexample))
-    if args.json:
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(comp.to_dict(), indent=1, default=str) + "\n")
-        written.append(args.json)
+    if args.json == STDOUT or json_out is not None:
+        written.append(write_json(args.json, comp.to_dict()))
     if written:
-        print("wrote " + ", ".join(str(w) for w in written))
+        print("wrote " + ", ".join(str(w) for w in written), file=say)
     return 0

@@ -156,16 +156,20 @@ class Comparison:
                 f"{self.settings}; {self.check_seconds:.1f}s)"
             )
             out.append(f"  {'property':<{w}}  {a:<{wa}}  {b:<9}")
-            differ = 0
+            differ = undecided = 0
             for r in rows:
                 va = r["a"] + ("!" if r["a"] != r["expected_a"] else "")
                 vb = r["b"] + ("!" if r["b"] != r["expected_b"] else "")
-                mark = "  <- differs" if r["a"] != r["b"] else ""
-                differ += r["a"] != r["b"]
+                # an unknown verdict is not a difference: the budget did not decide it
+                open_ = "unknown" in (r["a"], r["b"])
+                mark = "  <- undecided" if open_ else ("  <- differs" if r["a"] != r["b"] else "")
+                differ += not open_ and r["a"] != r["b"]
+                undecided += open_
                 out.append(f"  {r['property']:<{w}}  {va:<{wa}}  {vb:<9}{mark}")
             out.append(
                 f"  the verdicts differ on {differ} of {len(rows)} properties"
-                "  (! = not the verdict the manifest expects)"
+                + (f", {undecided} undecided (a larger --budget decides them)" if undecided else "")
+                + "  (! = not the verdict the manifest expects)"
             )
         if self.a.trials:
             seeds = f"{self.seed}" + (f"..{self.seed + self.trials - 1}" if self.trials > 1 else "")

@@ -11,16 +11,23 @@ prints them in one line (exit 2; a replay divergence exits 1).
 from __future__ import annotations
 
 import argparse
-import json
 import re
+import sys
 from pathlib import Path
 from typing import Any
 from xml.sax.saxutils import escape, quoteattr
 
-from mrtm.model import ConfigError, profile_names
+from mrtm.model import ConfigError, profile_names, resolve_rule
+from mrtm.model.outputs import (
+    STDOUT,
+    output_dir,
+    output_file,
+    positive_float,
+    positive_int,
+    write_json,
+)
 from mrtm.properties import check, mismatches, property_names, report_to_dict
 from mrtm.properties.check import DEFAULT_BUDGET, expected_verdicts
-from mrtm.reference_impl.commands import positive_int
 
 from .format import write_trace
 
@@ -60,14 +67,14 @@ def _register_check(subparsers: Any) -> None:
         metavar="NAME",
         help=f"subset of the catalog (default: all): {', '.join(property_names())}",
     )
-    p.add_argument("--budget", type=float, default=DEFAULT_BUDGET, metavar="SECONDS")
+    p.add_argument("--budget", type=positive_float, default=DEFAULT_BUDGET, metavar="SECONDS")
     p.add_argument(
         "--expiration",
         metavar="N|off",
         help="expiration threshold of the searches ('off' switches expiry off)",
     )
     p.add_argument("--settings", default="ci", help="Hypothesis profile: dev, ci, thorough")
-    p.add_argument("--json", metavar="FILE", help="write the report as JSON")
+    p.add_argument("--json", metavar="FILE", help="write the report as JSON ('-': stdout)")
     p.add_argument("--junit", metavar="FILE", help="write a JUnit XML report")
     p.add_argument("--traces", metavar="DIR", help="folder for trace files (default: traces-out)")
     p.set_defaults(func=run_check)
@@ -84,9 +91,14 @@ def _expiration(text: str | None) -> Any:
 
 
 def run_check(args: argparse.Namespace) -> int:
-    if args.budget <= 0:
-        raise ConfigError(f"--budget must be positive, got {args.budget}")
-    target = args.rule or args.profile or "sound"
+    # an empty --rule (an unset $MRTM_RULE in CI) is an error, never the default profile
+    target = args.rule if args.rule is not None else (args.profile or "sound")
+    resolve_rule(target)
+    json_out = output_file(args.json, "--json") if args.json != STDOUT else None
+    junit_out = output_file(args.junit, "--junit")
+    trace_dir = output_dir(args.traces or "traces-out", "--traces")  # gitignored
+    to_stdout = args.json == STDOUT
+    out = sys.stderr if to_stdout else sys.stdout
     report = check(
         target,
         properties=args.properties,
@@ -95,7 +107,6 @@ def run_check(args: argparse.Namespace) -> int:
         expiration=_expiration(args.expiration),
     )
     expected = expected_verdicts(report.manifest_key, [v.property for v in report.verdicts])
-    trace_dir = Path(args.traces or "traces-out")  # gitignored
     traces: dict[str, str] = {}
     for v in report.verdicts:
         if v.verdict == "violated" and v.counterexample is not None:
@@ -106,28 +117,39 @@ def run_check(args: argparse.Namespace) -> int:
             traces[v.property] = str(write_trace(trace_dir / f"{name}.json", v.counterexample))
     print(
         f"mrtm check {report.target} (manifest {report.manifest_key}, budget "
-        f"{report.budget:g}s, settings {report.settings})"
+        f"{report.budget:g}s, settings {report.settings})",
+        file=out,
     )
     width = max(len(v.property) for v in report.verdicts)
     for v in report.verdicts:
         mark = "" if expected[v.property] == v.verdict else f"  (expected {expected[v.property]})"
-        print(f"  {v.property:<{width}}  {v.verdict:<8}  {v.seconds:6.2f}s  {v.method}{mark}")
+        print(
+            f"  {v.property:<{width}}  {v.verdict:<8}  {v.seconds:6.2f}s  {v.method}{mark}",
+            file=out,
+        )
         if v.property in traces:
-            print(f"  {'':<{width}}  trace: {traces[v.property]}")
+            print(f"  {'':<{width}}  trace: {traces[v.property]}", file=out)
     bad = mismatches(report)
     print(
         f"{len(report.verdicts) - len(bad)}/{len(report.verdicts)} verdicts as expected "
-        f"in {report.seconds:.1f}s"
+        f"in {report.seconds:.1f}s",
+        file=out,
     )
+    if bad and any(v.verdict == "unknown" for v in report.verdicts):
+        print(
+            "  some verdicts are 'unknown': the budget ran out before they were decided "
+            "(a larger --budget decides them)",
+            file=out,
+        )
     if args.json:
         doc = report_to_dict(report)
         for v in doc["verdicts"]:
             v["expected"] = expected[v["property"]]
             if v["property"] in traces:
                 v["trace"] = traces[v["property"]]
-        Path(args.json).write_text(json.dumps(doc, indent=1, default=str) + "\n")
-    if args.junit:
-        Path(args.junit).write_text(_junit(report, expected, traces))
+        write_json(json_out or STDOUT, doc)
+    if junit_out is not None:
+        junit_out.write_text(_junit(report, expected, traces))
     return EXIT_MISMATCH if bad else EXIT_OK
 
 
@@ -208,6 +230,15 @@ def run_replay(args: argparse.Namespace) -> int:
     from .text import render_replay
 
     _render_suffix(args.render)
+    if args.trace_out and args.world != "sim":
+        raise ConfigError("--trace-out saves a simulated run: use it with --world sim")
+    for path, what in (
+        (args.json, "--json"),
+        (args.render, "--render"),
+        (args.trace_out, "--trace-out"),
+    ):
+        if path is not None and str(path) != STDOUT:
+            output_file(path, what)
     trace = load_trace(args.trace)
     if args.world == "sim":
         if args.profile or args.expiration:
@@ -239,9 +270,7 @@ def run_replay(args: argparse.Namespace) -> int:
     if args.json:
         doc = rep.to_dict()
         doc["summary"] = rep.summary()
-        args.json.parent.mkdir(parents=True, exist_ok=True)
-        args.json.write_text(json.dumps(doc, indent=1) + "\n")
-        written.append(args.json)
+        written.append(write_json(args.json, doc))
     if args.render:
         from .pictures import render_gif, render_png
 
@@ -251,8 +280,6 @@ def run_replay(args: argparse.Namespace) -> int:
             render_png(rep, args.render)
         written.append(args.render)
     if args.trace_out:
-        if args.world != "sim":
-            raise ConfigError("--trace-out saves a simulated run: use it with --world sim")
         from .physical import run_as_trace
 
         written.append(write_trace(args.trace_out, run_as_trace(rep)))
@@ -278,7 +305,9 @@ def _register_shrink(subparsers: Any) -> None:
                    help="where to write the shrunk trace (default: TRACE with .shrunk.json)")  # fmt: skip
     p.add_argument("--mode", choices=("fair", "all"), default="fair")
     p.add_argument("--rule", metavar="MODULE:ATTR", help="the user rule a trace was made with")
-    p.add_argument("--budget", type=float, metavar="SECONDS", help="stop early (not minimal)")
+    p.add_argument(
+        "--budget", type=positive_float, metavar="SECONDS", help="stop early (not minimal)"
+    )
     p.set_defaults(func=run_shrink)
 
 
@@ -288,12 +317,11 @@ def run_shrink(args: argparse.Namespace) -> int:
     from .format import load_trace
     from .shrink import shrink
 
-    if args.budget is not None and args.budget <= 0:
-        raise ConfigError(f"--budget must be positive, got {args.budget}")
+    out = args.output or args.trace.with_name(args.trace.stem + ".shrunk.json")
+    output_file(out, "--output")
     trace = load_trace(args.trace)
     res = shrink(trace, rule=args.rule, mode=args.mode, budget=args.budget,
                  progress=Progress("shrink"))  # fmt: skip
-    out = args.output or args.trace.with_name(args.trace.stem + ".shrunk.json")
     write_trace(out, res.trace)
     print(res.summary())
     for note in res.notes:
@@ -326,7 +354,7 @@ def _register_trace(subparsers: Any) -> None:
     cor.add_argument("--dir", type=Path, help="corpus folder (default: the installed one)")
     cor.add_argument("--rebuild", type=Path, metavar="DIR",
                      help="regenerate the corpus into DIR with mrtm check (minutes)")  # fmt: skip
-    cor.add_argument("--budget", type=float, default=DEFAULT_BUDGET, metavar="SECONDS")
+    cor.add_argument("--budget", type=positive_float, default=DEFAULT_BUDGET, metavar="SECONDS")
     cor.set_defaults(func=run_corpus)
     p.set_defaults(func=lambda args: _usage(p))
 
@@ -351,12 +379,16 @@ def run_export(args: argparse.Namespace) -> int:
     from .itf import to_itf
     from .replay import replay
 
+    out = args.output or args.itf.with_name(args.itf.stem + ".itf.json")
+    if str(out) != STDOUT:
+        output_file(out, "--output")
     trace = load_trace(args.itf)
     rep = replay(trace, rule=args.rule)
-    out = args.output or args.itf.with_name(args.itf.stem + ".itf.json")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(to_itf(trace, rep.states), indent=1) + "\n")
-    print(f"wrote {out} ({len(rep.states)} states)")
+    where = write_json(out, to_itf(trace, rep.states))
+    print(
+        f"wrote {where} ({len(rep.states)} states)",
+        file=sys.stderr if str(out) == STDOUT else sys.stdout,
+    )
     return EXIT_OK
 
 
@@ -382,6 +414,7 @@ def run_corpus(args: argparse.Namespace) -> int:
     from .corpus import check_corpus, rebuild_corpus
 
     if args.rebuild:
+        output_dir(args.rebuild, "--rebuild")
         doc = rebuild_corpus(args.rebuild, args.budget, Progress("check"))
         print(f"wrote {len(doc['entries'])} entries to {args.rebuild}")
         return EXIT_OK

@@ -1,0 +1,318 @@
+"""The command line never crashes and never loses work (issue 12).
+
+Every user error ends in one line on stderr and exit 2; Ctrl-C stops within a
+second or two with exit 130 and keeps what finished; two runs cannot write one
+folder at once; JSON is strict.  A Hypothesis fuzzer throws generated argument
+vectors at every subcommand, in-process and a sample in subprocesses.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mrtm.cli import main
+from mrtm.model.outputs import dumps, strict
+from mrtm.reference_impl.experiments import _claim
+
+ROOT = Path(__file__).resolve().parents[1]
+CORPUS = ROOT / "traces" / "corpus"
+TRACE = str(sorted(CORPUS.glob("printed-*deadlock*.json"))[0])
+OK_CODES = {0, 1, 2, 130}
+
+
+def _mrtm(*args: str, **kw: object) -> subprocess.Popen[str]:
+    return subprocess.Popen(
+        [sys.executable, "-m", "mrtm", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **kw,  # type: ignore[arg-type]
+    )
+
+
+def _interrupt(args: list[str], after: float) -> tuple[int, str, float]:
+    p = _mrtm(*args)
+    time.sleep(after)
+    t = time.perf_counter()
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    return p.returncode, err, time.perf_counter() - t
+
+
+# ------------------------------------------------------------------ Ctrl-C
+
+
+def test_ctrl_c_stops_simulate_within_seconds() -> None:
+    code, err, took = _interrupt(["simulate", "--iterations", "50000000"], 3.0)
+    assert code == 130 and took < 3.0
+    assert err.strip().splitlines()[-1] == "mrtm simulate: interrupted (what finished is kept)"
+    assert "Traceback" not in err and "Segmentation" not in err
+
+
+def test_ctrl_c_keeps_finished_trials_and_a_rerun_resumes(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    args = ["reproduce", "--jobs", "2", "--trials", "400", "--out", str(out), "--no-plot"]
+    code, err, took = _interrupt(args, 4.0)
+    assert code == 130 and took < 3.0, err
+    assert "Traceback" not in err
+    kept = (out / "trials.jsonl").read_text().splitlines()
+    assert kept and all(json.loads(line)["profile"] == "authors" for line in kept)
+    # a torn last line (as after kill -9) is dropped on resume, and the resume is said
+    with (out / "trials.jsonl").open("a") as f:
+        f.write('{"experiment": 1, "tri')
+    code, err, _ = _interrupt(args, 3.0)
+    assert code == 130
+    assert f"resumed {len(kept)} of 2400 trials" in err and "1 torn line(s) dropped" in err
+    lines = (out / "trials.jsonl").read_text().splitlines()
+    assert all(json.loads(line) for line in lines) and len(lines) >= len(kept)
+
+
+def test_ctrl_c_stops_check_and_leaves_no_process_behind() -> None:
+    code, err, took = _interrupt(["check", "--profile", "sound"], 4.0)
+    assert code == 130 and took < 3.0
+    assert "Traceback" not in err
+
+
+# ------------------------------------------------------------ one folder, one run
+
+
+def test_a_second_run_into_the_same_folder_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with _claim(tmp_path):
+        code = main(["reproduce", "--trials", "1", "--iterations", "5", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2 and "another mrtm run is writing there now" in err
+    assert not (tmp_path / "trials.jsonl").exists()
+
+
+# --------------------------------------------------------------------- JSON
+
+
+def test_json_is_strict_and_dash_is_standard_output(capsys: pytest.CaptureFixture[str]) -> None:
+    assert strict({"z": float("nan"), "v": [1.0, float("inf")]}) == {"z": None, "v": [1.0, None]}
+    json.loads(dumps({"z": float("nan")}), parse_constant=lambda c: pytest.fail(c))
+    code = main(["simulate", "--iterations", "20", "--json", "-"])
+    cap = capsys.readouterr()
+    assert code == 0
+    doc = json.loads(cap.out, parse_constant=lambda c: pytest.fail(c))
+    assert doc["config"]["iterations"] == 20 and "dist" in cap.err  # the table went to stderr
+
+
+def test_outputs_are_checked_before_the_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    cases = [
+        ["check", "--traces", str(blocker / "t")],
+        ["check", "--json", str(tmp_path)],
+        ["reproduce", "--out", str(blocker)],
+        ["compare", "sound", "authors", "--json", str(blocker / "c.json")],
+        ["replay", TRACE, "--json", str(blocker / "r.json")],
+        ["trace", "export", "--itf", TRACE, "-o", str(blocker / "x.itf.json")],
+    ]
+    for argv in cases:
+        t = time.perf_counter()
+        assert main(argv) == 2, argv
+        assert time.perf_counter() - t < 2.0, argv  # refused before any work
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "Traceback" not in err, (argv, err)
+
+
+def test_an_empty_rule_never_checks_the_default_profile(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["check", "--rule", ""]) == 2
+    assert "empty rule name" in capsys.readouterr().err
+
+
+def test_a_rule_in_the_current_folder_is_found(tmp_path: Path) -> None:
+    (tmp_path / "myrules.py").write_text(
+        "from mrtm.model import MERGE_RULES, MergeRule\n"
+        "mine = MergeRule('mine', MERGE_RULES['sound'].merge, 'sound')\n"
+    )
+    (tmp_path / "badrules.py").write_text("x = 1 / 0\n")
+    (tmp_path / "syntaxrules.py").write_text("def (:\n")
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    exe = str(Path(sys.executable).parent / "mrtm")
+    cmd = [exe] if Path(exe).exists() else [sys.executable, "-m", "mrtm"]
+
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([*cmd, *args], cwd=tmp_path, env=env, capture_output=True, text=True)
+
+    ok = run("simulate", "--rule", "myrules:mine", "--iterations", "30")
+    assert ok.returncode == 0, ok.stderr
+    missing = run("simulate", "--rule", "myrules:nope")
+    assert missing.returncode == 2 and "available=['mine']" in missing.stderr
+    raising = run("simulate", "--rule", "badrules:x")
+    assert raising.returncode == 2 and "ZeroDivisionError" in raising.stderr
+    assert "line 1" in raising.stderr and "Traceback" not in raising.stderr
+    syntax = run("check", "--rule", "syntaxrules:x")
+    assert syntax.returncode == 2 and "SyntaxError" in syntax.stderr
+
+
+# ------------------------------------------------------------------ the fuzzer
+
+_NUMBERS = st.sampled_from(
+    ["0", "1", "3", "-1", "2.5", "1e3", "nan", "inf", "-inf", "", "abc", "٣", str(10**12),
+     str(10**30), "0x10", " 7", "1_000"]
+)  # fmt: skip
+_NAMES = st.sampled_from(
+    ["sound", "authors", "nope", "", ":", "a:b", "./x.py:y", "mrtm.properties.examples:nothere",
+     "mrtm.properties.examples:farther_keeps", "os:path", "é:ü", "mrtm:__version__"]
+)  # fmt: skip
+
+
+#: Counts that are small or invalid: a valid generated run stays short.
+_SMALL = st.sampled_from(["1", "2", "0", "-3", "nan", "x", str(10**12)])
+
+
+def _paths(tmp: Path) -> st.SearchStrategy[str]:
+    blocker = tmp / "file"
+    return st.sampled_from(
+        ["-", str(tmp), str(blocker / "x.json"), "/proc/version/x", "/proc/out.json",
+         str(tmp / "ünïcødé" / "o.json"), str(tmp / "o.png"),
+         str(tmp / "o.jpg"), "", str(blocker), TRACE, "/nonexistent/t.json"]
+    )  # fmt: skip
+
+
+def _argv(tmp: Path) -> st.SearchStrategy[list[str]]:
+    p = _paths(tmp)
+    n = _NUMBERS
+    # Heavy commands always get one bad value, so a valid run never starts a long job;
+    # their valid runs are tested above and in the command tests.
+    bad_budget = st.sampled_from(["nan", "-1", "0", "inf", "x"])
+    return st.one_of(
+        st.tuples(st.just("simulate"), st.lists(st.one_of(
+            st.tuples(st.just("--iterations"), _SMALL),
+            st.tuples(st.sampled_from(["--robots", "--treasures", "--seed", "--expiration",
+                                       "--frames"]), n),
+            st.tuples(st.sampled_from(["--range", "--energy"]), n),
+            st.tuples(st.sampled_from(["--profile", "--rule"]), _NAMES),
+            st.tuples(st.sampled_from(["--json", "--links", "--render"]), p),
+            st.tuples(st.just("--engine"), st.sampled_from(["fast", "model", "gpu"])),
+        ), max_size=4).map(lambda xs: [("--iterations", "3"), *xs])),
+        st.tuples(st.just("reproduce"), st.lists(st.one_of(
+            st.tuples(st.sampled_from(["--trials", "--jobs", "--seed"]), n),
+            st.tuples(st.just("--experiments"), st.sampled_from(["1", "7", "all", "", "1,x"])),
+            st.tuples(st.sampled_from(["--out", "--json"]), p),
+            st.tuples(st.sampled_from(["--profile", "--rule"]), _NAMES),
+        ), max_size=3).map(lambda xs: [*xs, ("--iterations", "0")])),
+        st.tuples(st.just("check"), st.lists(st.one_of(
+            st.tuples(st.sampled_from(["--profile", "--rule"]), _NAMES),
+            st.tuples(st.sampled_from(["--json", "--junit", "--traces"]), p),
+            st.tuples(st.just("--expiration"), n),
+            st.tuples(st.just("--settings"), st.sampled_from(["ci", "dev", "zzz"])),
+        ), max_size=3).flatmap(lambda xs: bad_budget.map(lambda b: [*xs, ("--budget", b)]))),
+        st.tuples(st.just("compare"), st.tuples(_NAMES, _NAMES).flatmap(lambda ab: st.lists(
+            st.one_of(
+                st.tuples(st.sampled_from(["--trials", "--iterations", "--jobs", "--seed"]), n),
+                st.tuples(st.sampled_from(["--json", "--traces"]), p),
+            ), max_size=2).flatmap(lambda xs: bad_budget.map(
+                lambda b: [("", ab[0]), ("", ab[1]), *xs, ("--budget", b)])))),
+        st.tuples(st.just("replay"), st.tuples(p, st.lists(st.one_of(
+            st.tuples(st.sampled_from(["--world"]), st.sampled_from(["model", "sim", "moon"])),
+            st.tuples(st.sampled_from(["--json", "--render", "--trace-out"]), p),
+            st.tuples(st.sampled_from(["--iterations", "--frames", "--max-rows"]), _SMALL),
+            st.tuples(st.just("--seed"), n),
+            st.tuples(st.sampled_from(["--rule", "--profile"]), _NAMES),
+        ), max_size=3)).map(
+            lambda t: [("", t[0]), ("--iterations", "20"), ("--frames", "2"), ("--quiet", ""),
+                       *t[1]])),
+        st.tuples(st.just("shrink"), st.tuples(p, st.lists(st.one_of(
+            st.tuples(st.just("-o"), p),
+            st.tuples(st.just("--mode"), st.sampled_from(["fair", "all", "none"])),
+            st.tuples(st.just("--rule"), _NAMES),
+            st.tuples(st.just("--budget"), bad_budget),
+        ), max_size=2)).map(lambda t: [("", t[0]), ("--budget", "0.05"), *t[1]])),
+        st.tuples(st.just("trace"), st.one_of(
+            st.tuples(st.just("show"), p).map(lambda t: [("", t[0]), ("", t[1])]),
+            st.tuples(st.just("validate"), p).map(lambda t: [("", t[0]), ("", t[1])]),
+            st.tuples(st.just("export"), p, p).map(
+                lambda t: [("", t[0]), ("--itf", t[1]), ("-o", t[2])]),
+            st.just([("", "corpus"), ("--budget", "nan")]),
+            st.just([("", "nope")]),
+        )),
+    ).map(lambda cmd: [cmd[0], *(tok for pair in cmd[1] for tok in _tokens(pair))])
+
+
+def _tokens(pair: tuple[str, str]) -> list[str]:
+    """``("", v)``: a positional ``v``; ``("--quiet", "")``: a bare flag; else flag, value."""
+    flag, value = pair
+    if not flag:
+        return [value] if value else []
+    if flag == "--quiet":
+        return [flag]
+    return [flag, value]
+
+
+FUZZ_CASES = 1000
+COUNT = {"in_process": 0}
+
+
+@pytest.fixture(scope="module")
+def fuzz_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("fuzz")
+    (d / "file").write_text("a regular file\n")
+    return d
+
+
+def test_the_fuzzer_runs_every_subcommand_in_process(
+    fuzz_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    seen: set[str] = set()
+
+    @settings(
+        max_examples=FUZZ_CASES,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        suppress_health_check=list(HealthCheck),
+    )
+    @given(_argv(fuzz_dir))
+    def one(argv: list[str]) -> None:
+        t = time.perf_counter()
+        code = main(argv)
+        cap = capsys.readouterr()
+        COUNT["in_process"] += 1
+        seen.add(argv[0])
+        assert code in OK_CODES, (argv, code, cap.err)
+        assert "Traceback" not in cap.err and "internal error" not in cap.err, (argv, cap.err)
+        if code == 2:
+            assert cap.err.strip().count("\n") == 0, (argv, cap.err)  # one line
+        assert time.perf_counter() - t < 20, argv
+
+    one()
+    assert COUNT["in_process"] >= FUZZ_CASES
+    assert seen == {"simulate", "reproduce", "check", "compare", "replay", "shrink", "trace"}
+    print(f"CLI fuzz: {COUNT['in_process']} generated invocations in process, 0 tracebacks")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--iterations", "nan"],
+        ["simulate", "--links", "/proc/self/mem"],
+        ["reproduce", "--out", "/proc/version/x"],
+        ["check", "--rule", "", "--budget", "inf"],
+        ["compare", "sound", "é:ü"],
+        ["replay", "/nonexistent/t.json"],
+        ["trace", "export", "--itf", TRACE, "-o", "/proc/x.json"],
+        ["shrink", TRACE, "--budget", "nan"],
+    ],
+)
+def test_a_sample_in_subprocesses(argv: list[str]) -> None:
+    p = subprocess.run(
+        [sys.executable, "-m", "mrtm", *argv], capture_output=True, text=True, timeout=60
+    )
+    assert p.returncode == 2, (argv, p.stderr)
+    assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
