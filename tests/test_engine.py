@@ -94,23 +94,7 @@ def test_engine_equals_model_through_death_and_charger_queues():
     assert all(r.final_state.own(k).task.name == "DEAD" for k in dead)
 
 
-# Derandomized: each new (profile, robots, treasures) compiles its kernels (~3 s cold),
-# so the same six draws every run keep the suite's time bounded and the cache warm.
-@settings(
-    max_examples=6,
-    deadline=None,
-    derandomize=True,
-    suppress_health_check=[HealthCheck.too_slow],
-)
-@given(
-    profile=st.sampled_from(ALL_PROFILES),
-    n=st.integers(1, 6),
-    t=st.integers(1, 5),
-    rng=st.sampled_from([0.0, 0.2, 0.5, 1.5]),
-    exp=st.sampled_from([None, 0, 5, 60]),
-    seed=st.integers(0, 10_000),
-)
-def test_engine_equals_model_generated(profile, n, t, rng, exp, seed):
+def _generated(profile, n, t, rng, exp, seed):
     assert_identical(
         SimConfig(
             profile=profile,
@@ -122,6 +106,34 @@ def test_engine_equals_model_generated(profile, n, t, rng, exp, seed):
             seed=seed,
         )
     )
+
+
+_CONFIGS = dict(
+    profile=st.sampled_from(ALL_PROFILES),
+    n=st.integers(1, 6),
+    t=st.integers(1, 5),
+    rng=st.sampled_from([0.0, 0.2, 0.5, 1.5]),
+    exp=st.sampled_from([None, 0, 5, 60]),
+    seed=st.integers(0, 10_000),
+)
+
+
+# Derandomized: each new (profile, robots, treasures) compiles its kernels (~3 s cold),
+# so the same four draws every run keep the default suite's time bounded; the slow
+# suite draws thirty, at random.
+@settings(
+    max_examples=4, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(**_CONFIGS)
+def test_engine_equals_model_generated(profile, n, t, rng, exp, seed):
+    _generated(profile, n, t, rng, exp, seed)
+
+
+@pytest.mark.slow
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(**_CONFIGS)
+def test_engine_equals_model_generated_many(profile, n, t, rng, exp, seed):
+    _generated(profile, n, t, rng, exp, seed)
 
 
 def test_engine_equals_model_with_imposed_link_schedule():
