@@ -155,6 +155,11 @@ def drain(
     return ops.ite(died, dead, own), e, died
 
 
+def survives(ops: Ops, alive: Any, died: Any) -> Any:
+    """Alive after an energy loss: alive before, and not dead of it (death is for good)."""
+    return ops.and_(alive, ops.not_(died))
+
+
 def heartbeat(ops: Ops, own: Receipt, now: Any, distance: Any) -> Receipt:
     """The owner re-stamps its receipt: timestamp ``now``, its distance to its target."""
     del ops  # nothing to decide: the heartbeat always writes

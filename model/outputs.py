@@ -22,6 +22,12 @@ from typing import Any
 
 from .errors import ConfigError
 
+#: The exit codes of a command that produces a result (in every such ``--help``).
+EXIT_CODES = (
+    "Exit 0: done, 2: usage error (bad flag or file, unwritable output, a rule that fails to "
+    "import), 130: interrupted (what finished is kept), 70: internal error (a bug)."
+)
+
 #: The standard-output stand-in for a file argument.
 STDOUT = "-"
 

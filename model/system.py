@@ -340,7 +340,7 @@ class Model:
             PY, self.params, rs.own(i), rs.energy, rs.carrying, distance, state.clock
         )
         schedule = rs.schedule if own is rs.own(i) else rs.schedule.replace(i, own)
-        alive = rs.alive and not died
+        alive = bool(machine.survives(PY, rs.alive, died))
         return _with_robot(
             state, i, _replace_robot(rs, energy=energy, alive=alive, schedule=schedule)
         )

@@ -8,6 +8,7 @@ user errors into one clear line and a non-zero exit.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -98,10 +99,8 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _say(line: str) -> None:
-    try:
+    with contextlib.suppress(OSError, ValueError):  # stderr closed: nothing left to tell
         print(line, file=sys.stderr)
-    except (OSError, ValueError):  # stderr closed: nothing left to tell
-        pass
 
 
 if __name__ == "__main__":

@@ -11,6 +11,7 @@ from typing import Any
 from mrtm.model import ConfigError, connectivity_graph, graph_links, profile_names, resolve_rule
 from mrtm.model.codegen import UncompilableRule
 from mrtm.model.outputs import (
+    EXIT_CODES,
     MAX_COUNT,
     STDOUT,
     int_in,
@@ -43,7 +44,13 @@ def _expiration(text: str) -> int | None:
 
 
 def register(sub: Any) -> None:
-    p = sub.add_parser("reproduce", help="run the paper's six experiments and compare with Table 2")
+    p = sub.add_parser(
+        "reproduce",
+        help="run the paper's six experiments and compare with Table 2",
+        description="Run the paper's six experiments (trial k with seed SEED+k) and print Table "
+        "2 beside the published values; trials are appended to OUT/trials.jsonl as they finish, "
+        "so an interrupted run resumes.  " + EXIT_CODES,
+    )
     p.add_argument("--experiments", default="all", help="comma-separated numbers 1..6 or 'all'")
     p.add_argument("--trials", type=trials, default=20, help="trials per experiment (20)")
     p.add_argument("--iterations", type=iterations, default=10_000, help="iterations per trial")
@@ -67,7 +74,12 @@ def register(sub: Any) -> None:
     p.add_argument("--no-plot", action="store_true", help="skip the PNG figure")
     p.set_defaults(func=cmd_reproduce)
 
-    s = sub.add_parser("simulate", help="one run of any configuration; prints its metrics")
+    s = sub.add_parser(
+        "simulate",
+        help="one run of any configuration; prints its metrics",
+        description="One run of any configuration and rule in the compiled engine (or the "
+        "model stepped action by action); prints the authors' counters.  " + EXIT_CODES,
+    )
     s.add_argument("--profile", default="authors", help=f"one of {profile_names()}")
     s.add_argument(
         "--rule",

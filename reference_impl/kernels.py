@@ -168,7 +168,7 @@ def _turn_body(params: Params, n: int, i: int) -> Program:
     now, distance = g.input("now", "i"), g.input("travelled", "f")
     own, energy, died = machine.drain(TRACE, params, s[i], energy, carrying, distance, now)
     s = s.replace(i, own)
-    alive = TRACE.and_(alive, TRACE.not_(died))
+    alive = machine.survives(TRACE, alive, died)
     owns = [s[k] if k == i else symbolic_receipt(g, k, _reader(str(k), k)) for k in range(n)]
     before = s[i].task
     new, energy, carrying = machine.act(

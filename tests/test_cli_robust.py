@@ -316,3 +316,17 @@ def test_a_sample_in_subprocesses(argv: list[str]) -> None:
     )
     assert p.returncode == 2, (argv, p.stderr)
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
+
+
+def test_odd_link_files_end_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cases = {
+        "latin1.json": "[[[0, 1]]] é".encode("latin-1"),
+        "deep.json": b"[" * 100_000 + b"]" * 100_000,
+        "empty.json": b"",
+    }
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+        code = main(["simulate", "--iterations", "3", "--links", str(tmp_path / name)])
+        err = capsys.readouterr().err
+        assert code == 2, name
+        assert err.count("\n") == 1 and "Traceback" not in err, (name, err)

@@ -19,6 +19,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 from mrtm.model import ConfigError, profile_names, resolve_rule
 from mrtm.model.outputs import (
+    EXIT_CODES,
     STDOUT,
     output_dir,
     output_file,
@@ -50,7 +51,7 @@ def _register_check(subparsers: Any) -> None:
         help="check the property catalog of a profile or rule",
         description="Check the property catalog of a built-in profile or a user rule and "
         "compare the verdicts with the expected-verdict manifest (exit 0: all match, 1: a "
-        "verdict differs, 2: usage error).",
+        "verdict differs, 2: usage error, 130: interrupted).",
     )
     who = p.add_mutually_exclusive_group()
     who.add_argument(
@@ -135,7 +136,14 @@ def run_check(args: argparse.Namespace) -> int:
         f"in {report.seconds:.1f}s",
         file=out,
     )
-    if bad and any(v.verdict == "unknown" for v in report.verdicts):
+    if bad and report.budget < DEFAULT_BUDGET:
+        print(
+            f"  the manifest's verdicts are pinned at the default budget ({DEFAULT_BUDGET:g}s); "
+            f"with {report.budget:g}s the searches may stop before they decide: a drift here "
+            "may be the budget, not the rule (rerun without --budget)",
+            file=out,
+        )
+    elif bad and any(v.verdict == "unknown" for v in report.verdicts):
         print(
             "  some verdicts are 'unknown': the budget ran out before they were decided "
             "(a larger --budget decides them)",
@@ -187,7 +195,8 @@ def _register_replay(subparsers: Any) -> None:
         description="Re-execute a trace in the model (default: every digest checked) or in "
         "the reference simulator with the trace's links imposed, print who believes what "
         "about whom at every step, and say whether the recorded violation reproduces (exit 0: "
-        "reproduced, 1: not reproduced or the replay diverged, 2: usage error or bad file).",
+        "reproduced, 1: not reproduced or the replay diverged, 2: usage error or bad file, "
+        "130: interrupted).",
     )
     p.add_argument("trace", type=Path, metavar="TRACE")
     p.add_argument("--world", choices=("model", "sim"), default="model")
@@ -298,7 +307,7 @@ def _register_shrink(subparsers: Any) -> None:
         description="Delta debugging (ddmin) on a trace, keeping the same property violated. "
         "--mode fair (default) removes whole iterations and single environment choices (links, "
         "arrivals, silences) and re-derives every robot's turn; --mode all removes single "
-        "actions as well (actions no longer enabled are dropped).",
+        "actions as well (actions no longer enabled are dropped).  " + EXIT_CODES,
     )
     p.add_argument("trace", type=Path, metavar="TRACE")
     p.add_argument("-o", "--output", type=Path, metavar="OUT",
@@ -336,21 +345,39 @@ def run_shrink(args: argparse.Namespace) -> int:
 def _register_trace(subparsers: Any) -> None:
     p = subparsers.add_parser("trace", help="show, validate or export traces; the corpus")
     sub = p.add_subparsers(dest="trace_command", metavar="ACTION", parser_class=type(p))
-    show = sub.add_parser("show", help="the step-by-step table of a trace (who believes what)")
+    show = sub.add_parser(
+        "show",
+        help="the step-by-step table of a trace (who believes what)",
+        description="The step-by-step belief table of a trace.  " + EXIT_CODES,
+    )
     show.add_argument("trace", type=Path, metavar="TRACE")
     show.add_argument("--rule", metavar="MODULE:ATTR")
     show.add_argument("--max-rows", type=positive_int, default=400)
     show.set_defaults(func=run_show)
-    export = sub.add_parser("export", help="export a trace to ITF (Apalache / Quint)")
+    export = sub.add_parser(
+        "export",
+        help="export a trace to ITF (Apalache / Quint)",
+        description="Export a trace to ITF JSON ('-o -': standard output).  " + EXIT_CODES,
+    )
     export.add_argument("--itf", type=Path, metavar="TRACE", required=True)
     export.add_argument("-o", "--output", type=Path, metavar="FILE",
                         help="default: TRACE with .itf.json")  # fmt: skip
     export.add_argument("--rule", metavar="MODULE:ATTR")
     export.set_defaults(func=run_export)
-    val = sub.add_parser("validate", help="load trace files; one line each (exit 1 if any is bad)")
+    val = sub.add_parser(
+        "validate",
+        help="load trace files; one line each (exit 1 if any is bad)",
+        description="Load trace files, one line each.  Exit 0: all valid, 1: one is not, "
+        "2: usage error, 130: interrupted.",
+    )
     val.add_argument("traces", type=Path, nargs="+", metavar="TRACE")
     val.set_defaults(func=run_validate)
-    cor = sub.add_parser("corpus", help="replay the committed corpus against its manifest")
+    cor = sub.add_parser(
+        "corpus",
+        help="replay the committed corpus against its manifest",
+        description="Replay the committed corpus against its manifest of expected verdicts.  "
+        "Exit 0: every entry as expected, 1: one is not, 2: usage error, 130: interrupted.",
+    )
     cor.add_argument("--dir", type=Path, help="corpus folder (default: the installed one)")
     cor.add_argument("--rebuild", type=Path, metavar="DIR",
                      help="regenerate the corpus into DIR with mrtm check (minutes)")  # fmt: skip
