@@ -8,11 +8,14 @@ vectors at every subcommand, in-process and a sample in subprocesses.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -26,7 +29,10 @@ from mrtm.reference_impl.experiments import _claim
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = ROOT / "traces" / "corpus"
-TRACE = str(sorted(CORPUS.glob("printed-*deadlock*.json"))[0])
+# The fuzzer may name the trace as an output too: it gets a copy, never the corpus file.
+_CORPUS_TRACE = sorted(CORPUS.glob("printed-*deadlock*.json"))[0]
+TRACE = str(Path(tempfile.mkdtemp(prefix="mrtm-fuzz-trace-")) / _CORPUS_TRACE.name)
+shutil.copyfile(_CORPUS_TRACE, TRACE)
 OK_CODES = {0, 1, 2, 130}
 
 
@@ -40,9 +46,18 @@ def _mrtm(*args: str, **kw: object) -> subprocess.Popen[str]:
     )
 
 
-def _interrupt(args: list[str], after: float) -> tuple[int, str, float]:
+def _interrupt(
+    args: list[str], after: float, until: Path | None = None
+) -> tuple[int, str, float]:
+    """Ctrl-C ``after`` seconds (or once ``until`` exists and is not empty: a cold
+    compile cache can make the first trial wait for its kernels)."""
     p = _mrtm(*args)
     time.sleep(after)
+    deadline = time.monotonic() + 120
+    while until is not None and time.monotonic() < deadline and p.poll() is None:
+        if until.exists() and until.stat().st_size > 0:
+            break
+        time.sleep(0.2)
     t = time.perf_counter()
     p.send_signal(signal.SIGINT)
     _, err = p.communicate(timeout=60)
@@ -62,7 +77,7 @@ def test_ctrl_c_stops_simulate_within_seconds() -> None:
 def test_ctrl_c_keeps_finished_trials_and_a_rerun_resumes(tmp_path: Path) -> None:
     out = tmp_path / "out"
     args = ["reproduce", "--jobs", "2", "--trials", "400", "--out", str(out), "--no-plot"]
-    code, err, took = _interrupt(args, 4.0)
+    code, err, took = _interrupt(args, 1.0, until=out / "trials.jsonl")
     assert code == 130 and took < 3.0, err
     assert "Traceback" not in err
     kept = (out / "trials.jsonl").read_text().splitlines()
@@ -181,7 +196,7 @@ def _paths(tmp: Path) -> st.SearchStrategy[str]:
     return st.sampled_from(
         ["-", str(tmp), str(blocker / "x.json"), "/proc/version/x", "/proc/out.json",
          str(tmp / "ünïcødé" / "o.json"), str(tmp / "o.png"),
-         str(tmp / "o.jpg"), "", str(blocker), TRACE, "/nonexistent/t.json"]
+         str(tmp / "o.jpg"), "", str(blocker), TRACE, str(tmp / "missing" / "t.json")]
     )  # fmt: skip
 
 
@@ -266,9 +281,18 @@ def fuzz_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return d
 
 
+def _tree_digest() -> str:
+    h = hashlib.sha256()
+    for f in sorted((ROOT / "traces").rglob("*.json")):
+        h.update(f.name.encode() + f.read_bytes())
+    return h.hexdigest()
+
+
 def test_the_fuzzer_runs_every_subcommand_in_process(
-    fuzz_dir: Path, capsys: pytest.CaptureFixture[str]
+    fuzz_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    monkeypatch.chdir(fuzz_dir)  # default outputs (traces-out/, ...) land here
+    before = _tree_digest()
     seen: set[str] = set()
 
     @settings(
@@ -292,6 +316,7 @@ def test_the_fuzzer_runs_every_subcommand_in_process(
         assert time.perf_counter() - t < 20, argv
 
     one()
+    assert _tree_digest() == before  # nothing of the checkout was written
     assert COUNT["in_process"] >= FUZZ_CASES
     assert seen == {"simulate", "reproduce", "check", "compare", "replay", "shrink", "trace"}
     print(f"CLI fuzz: {COUNT['in_process']} generated invocations in process, 0 tracebacks")
@@ -305,7 +330,7 @@ def test_the_fuzzer_runs_every_subcommand_in_process(
         ["reproduce", "--out", "/proc/version/x"],
         ["check", "--rule", "", "--budget", "inf"],
         ["compare", "sound", "é:ü"],
-        ["replay", "/nonexistent/t.json"],
+        ["replay", "/proc/nonexistent/t.json"],
         ["trace", "export", "--itf", TRACE, "-o", "/proc/x.json"],
         ["shrink", TRACE, "--budget", "nan"],
     ],

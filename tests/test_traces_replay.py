@@ -217,7 +217,7 @@ def test_user_rule_trace_needs_the_rule_named(
         (["replay", "X", "--trace-out", "o.json"], "--trace-out saves a simulated run"),
         (["replay", "X", "--profile", "sond"], "available="),
         (["replay", "nope.json"], "no such file"),
-        (["shrink", "X", "--budget", "0"], "--budget must be positive"),
+        (["shrink", "X", "--budget", "0"], "--budget: must be a finite number above 0"),
         (["replay", "M"], "no actions; nothing to shrink"),
     ],
 )
