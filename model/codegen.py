@@ -15,7 +15,11 @@ the same bits as :data:`~mrtm.model.ops.PY`.  What a trace cannot follow is
 reported as :class:`UncompilableRule` naming the construct: a Python ``if``,
 ``and``/``or``, ``in`` or ``bool()`` on receipt data (use ``ops.ite``,
 ``ops.and_``, ``ops.or_``), an ``ite`` between receipts about different robots, or a
-value that is not a number, a bool or a receipt.
+value that is not a number, a bool or a receipt, an integer beyond 64 bits, an
+``ite`` between an integer and a float, and ``//``, ``%``, ``**`` and bit operations.
+One difference is left, by design: a division by zero is ``inf`` or ``nan`` compiled,
+where Python raises ``ZeroDivisionError`` (``ops.ite`` evaluates both branches, so a
+guard does not help either way: keep divisors non-zero).
 
 Examples
 --------
@@ -125,16 +129,56 @@ class Sym:
         return self._bin("/", o, True)
 
     def __floordiv__(self, o: Any) -> Sym:
-        return self._bin("//", o)
+        raise UncompilableRule(_NOT_COMPILED.format("//"))
 
-    def __rfloordiv__(self, o: Any) -> Sym:
-        return self._bin("//", o, True)
+    __rfloordiv__ = __floordiv__
 
     def __mod__(self, o: Any) -> Sym:
-        return self._bin("%", o)
+        raise UncompilableRule(_NOT_COMPILED.format("%"))
 
-    def __rmod__(self, o: Any) -> Sym:
-        return self._bin("%", o, True)
+    __rmod__ = __mod__
+
+    def __pow__(self, o: Any) -> Sym:
+        raise UncompilableRule(_NOT_COMPILED.format("**"))
+
+    __rpow__ = __pow__
+
+    def __and__(self, o: Any) -> Sym:
+        raise UncompilableRule(_NOT_COMPILED.format("& (use ops.and_)"))
+
+    __rand__ = __and__
+
+    def __or__(self, o: Any) -> Sym:
+        raise UncompilableRule(_NOT_COMPILED.format("| (use ops.or_)"))
+
+    __ror__ = __or__
+
+    def __xor__(self, o: Any) -> Sym:
+        raise UncompilableRule(_NOT_COMPILED.format("^"))
+
+    __rxor__ = __xor__
+
+    def __lshift__(self, o: Any) -> Sym:
+        raise UncompilableRule(_NOT_COMPILED.format("<<"))
+
+    __rlshift__ = __rrshift__ = __rshift__ = __lshift__
+
+    def __divmod__(self, o: Any) -> Sym:
+        raise UncompilableRule(_NOT_COMPILED.format("divmod"))
+
+    __rdivmod__ = __divmod__
+
+    def __round__(self, ndigits: Any = None) -> Sym:
+        raise UncompilableRule(_NOT_COMPILED.format("round()"))
+
+    def __trunc__(self) -> Sym:
+        raise UncompilableRule(_NOT_COMPILED.format("math.trunc()"))
+
+    def __invert__(self) -> Sym:
+        raise UncompilableRule(_NOT_COMPILED.format("~ (use ops.not_)"))
+
+    def __pos__(self) -> Sym:
+        return self + 0 if self.kind == "b" else self
 
     def __neg__(self) -> Sym:
         return self.graph.node("neg", (self,))
@@ -161,13 +205,18 @@ class Sym:
         return self._bin("!=", o)
 
 
+_NOT_COMPILED = (
+    "the rule uses {} on receipt data, which the compiled engine does not implement "
+    "(+ - * / abs and comparisons are)"
+)
+#: Integer constants must fit the engine's 64-bit integers.
+_INT_RANGE = (-(2**63), 2**63 - 1)
+
 _PY_BIN: dict[str, Callable[[Any, Any], Any]] = {
     "+": operator.add,
     "-": operator.sub,
     "*": operator.mul,
     "/": operator.truediv,
-    "//": operator.floordiv,
-    "%": operator.mod,
     "<": operator.lt,
     "<=": operator.le,
     ">": operator.gt,
@@ -205,7 +254,8 @@ class Graph:
         self._table: dict[tuple[Any, ...], Sym] = {}
 
     def _make(self, op: str, args: tuple[Any, ...], kind: Kind) -> Sym:
-        key = (op, kind, *(a.index if isinstance(a, Sym) else (type(a), a) for a in args))
+        # float constants by their bits: 0.0 and -0.0 compare equal but are not the same
+        key = (op, kind, *(a.index if isinstance(a, Sym) else _const_key(a) for a in args))
         found = self._table.get(key)
         if found is not None:
             return found
@@ -223,6 +273,8 @@ class Graph:
     def const(self, value: Any) -> Sym:
         kind = _kind_of(value)
         value = {"b": bool, "i": int, "f": float}[kind](value)
+        if kind == "i" and not _INT_RANGE[0] <= value <= _INT_RANGE[1]:
+            raise UncompilableRule(f"the integer {value} does not fit the engine's 64 bits")
         return self._make("c", (value,), kind)
 
     def lift(self, x: Any) -> Sym:
@@ -254,9 +306,22 @@ class Graph:
             c, t, e = args
             if t.index == e.index:
                 return t
-            kind = t.kind if t.kind == e.kind else ("f" if "f" in (t.kind, e.kind) else "i")
+            if (t.kind == "f") != (e.kind == "f"):
+                # Python keeps the chosen branch's type (0 stays an int, so -0 is 0);
+                # one compiled type for both cannot follow that.
+                raise UncompilableRule(
+                    "ops.ite between an integer and a float (write 0.0, not 0, where a "
+                    "float is meant)"
+                )
+            kind = t.kind if t.kind == e.kind else "i"
             return self._make(op, args, kind)
         raise ValueError(f"unknown operation {op!r}")
+
+
+def _const_key(a: Any) -> tuple[Any, ...]:
+    if isinstance(a, float):
+        return (float, a.hex())
+    return (type(a), a)
 
 
 def _evaluate(op: str, vals: list[Any]) -> Any:
@@ -298,7 +363,7 @@ class TraceOps:
             return then if cond else other
         if cond.op == "c":
             return then if cond.args[0] else other
-        return self._select(cond, then, other)  # type: ignore[no-any-return]
+        return self._select(_truth(cond), then, other)  # type: ignore[no-any-return]
 
     def _select(self, cond: Sym, then: Any, other: Any) -> Any:
         if isinstance(then, Receipt) and isinstance(other, Receipt):
@@ -341,8 +406,7 @@ class TraceOps:
         rest: list[Sym] = []
         for c in conds:
             if isinstance(c, Sym) and c.op != "c":
-                if c.kind != "b":
-                    c = c.graph.node("!=", (c, c.graph.const(0)))
+                c = _truth(c)
                 if all(r.index != c.index for r in rest):
                     rest.append(c)
                 continue
@@ -357,11 +421,18 @@ class TraceOps:
 
     def not_(self, cond: Any) -> Any:
         if isinstance(cond, Sym):
-            return cond.graph.node("not", (cond,))
+            return cond.graph.node("not", (_truth(cond),))
         return not cond
 
     def abs_(self, x: Any) -> Any:
         return abs(x)
+
+
+def _truth(c: Sym) -> Sym:
+    """A number used as a condition, as Python reads it: nonzero (NaN included) is true."""
+    if c.kind == "b":
+        return c
+    return c.graph.node("!=", (c, c.graph.const(0.0 if c.kind == "f" else 0)))
 
 
 #: The tracing instance every caller shares (it holds no state of its own).

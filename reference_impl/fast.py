@@ -60,7 +60,7 @@ def _state(
     for h in range(n):
         receipts = tuple(
             Receipt(
-                TaskType(int(ints[h, k, 0])),
+                _task(int(ints[h, k, 0])),
                 int(ints[h, k, 1]),
                 k,
                 int(ints[h, k, 2]),
@@ -81,6 +81,11 @@ def _state(
         )
     pairs = [(a, b) for a in range(n) for b in range(a + 1, n) if links[a, b]]
     return State(tuple(robots), clock, normalize_links(n, pairs))
+
+
+def _task(code: int) -> TaskType | int:
+    # a user's rule may write a task code outside the seven: keep it, as the model does
+    return TaskType(code) if code in TaskType._value2member_map_ else code
 
 
 def _imposed(n: int, schedule: LinkSchedule | None) -> np.ndarray:
