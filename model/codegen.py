@@ -342,9 +342,6 @@ def _evaluate(op: str, vals: list[Any]) -> Any:
     raise ValueError(f"unknown operation {op!r}")
 
 
-#: The name generated code calls for ``ite``: ``SELECT(c, t, e)`` is ``t if c else e``.
-SELECT = "_sel"
-
 _RECEIPT_FIELDS = ("task", "location", "prev_location", "timestamp", "priority", "distance")
 
 

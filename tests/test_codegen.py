@@ -122,3 +122,39 @@ def test_every_registered_rule_traces_under_the_strict_tracer() -> None:
         assert "Program(" in kernels.generate_world(params)
         for profile in PROFILES.values():
             assert kernels.generate(profile, params).count("Program(") >= 2, profile.name
+
+
+@pytest.mark.parametrize(
+    "build, message",
+    [
+        (lambda g, x: TRACE.ite(x > 0, (1, 2), (1,)), "tuples of different lengths"),
+        (lambda g, x: TRACE.ite(x > 0, (1,), 1), "between a tuple and a int"),
+        (lambda g, x: g.const("text"), "computes with a str"),
+        (lambda g, x: int(x), "int()"),
+        (lambda g, x: float(x), "float()"),
+        (lambda g, x: [0, 1][x], "index"),
+        (lambda g, x: x + Graph().input("y", "i"), "another trace"),
+    ],
+)
+def test_the_tracer_names_each_construct(build, message) -> None:
+    g = Graph()
+    x = g.input("x", "i")
+    with pytest.raises(UncompilableRule, match=message):
+        build(g, x)
+
+
+def test_constant_folding_and_identities_follow_python() -> None:
+    g = Graph()
+    assert g.node("neg", (g.const(True),)).args == (-1,)
+    assert g.node("abs", (g.const(-2.5),)).args == (2.5,)
+    assert g.node("and", (g.const(True), g.const(0))).args == (False,)
+    assert g.node("or", (g.const(0), g.const(3))).args == (True,)
+    assert g.node("not", (g.const(0.0),)).args == (True,)
+    x = g.input("x", "b")
+    assert TRACE.and_() is True and TRACE.or_() is False
+    assert TRACE.and_(x, False) is False and TRACE.or_(x, True) is True
+    assert TRACE.and_(x, x) is x  # a repeated operand counts once
+    assert TRACE.not_(False) is True and TRACE.abs_(-3) == 3
+    assert (+x).kind == "i" and (-x).kind == "i" and abs(g.input("b", "b")).kind == "i"
+    with pytest.raises(ValueError):
+        g.input("y", "q")
