@@ -286,22 +286,26 @@ def compare_rules(
     _CHECK_ARGS.clear()
     _CHECK_ARGS.update(budget=budget, settings=settings, properties=properties)
     try:
-        if run_check:
-            t0 = time.perf_counter()
-            # one after the other, as mrtm check runs: a check may use a second core itself
-            reports = dict(map(_check_side, [0, 1]))
-            sides[0].report, sides[1].report = reports[0], reports[1]
-            comp.check_seconds = time.perf_counter() - t0
+        # the metrics first: forked workers start faster from a process without z3's state
         if run_metrics:
             t0 = time.perf_counter()
-            for side in sides:  # compile (or load) both rules' kernels once, before forking
-                simulate_fast(side.sim_config(exps[0], seed, 1))
+            # compile (or load) both rules' kernels for each world once, before forking
+            worlds = {EXPERIMENTS[e].n_treasures: e for e in exps}
+            for e in sorted(worlds.values()):
+                for side in sides:
+                    simulate_fast(side.sim_config(e, seed, 1))
             tasks = [
                 (i, e, k, seed + k, iterations) for i in (0, 1) for e in exps for k in range(trials)
             ]
             for i, e, k, metrics in _map(_trial, tasks, jobs):
                 sides[i].trials[(e, k)] = metrics
             comp.metric_seconds = time.perf_counter() - t0
+        if run_check:
+            t0 = time.perf_counter()
+            # one after the other, as mrtm check runs: a check may use a second core itself
+            reports = dict(map(_check_side, [0, 1]))
+            sides[0].report, sides[1].report = reports[0], reports[1]
+            comp.check_seconds = time.perf_counter() - t0
     finally:
         _SIDES.clear()
     return comp
