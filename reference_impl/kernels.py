@@ -4,8 +4,10 @@
 (:func:`~mrtm.model.machine.expire_schedule`, :func:`~mrtm.model.machine.exchange`,
 :func:`~mrtm.model.machine.drain`, :func:`~mrtm.model.machine.act`,
 :func:`~mrtm.model.machine.heartbeat`) on symbolic receipts read from the engine's
-arrays, and this module turns the traces into a Python module of straight-line
-numba functions, one per robot (or pair of robots) that the step is about:
+arrays, and this module turns the traces into programs (one per robot, or per ordered
+pair of robots, that the step is about) and the programs into four numba functions
+that dispatch on the robot (pair) to machine code emitted by
+:mod:`~mrtm.reference_impl.llvmgen`:
 
 ``expire(I, D, h, now, threshold)``
     Check Expiration on holder ``h``'s schedule.
@@ -20,12 +22,14 @@ The arrays: ``I[h, k, f]`` holds the integer field ``f`` (task, location, previo
 location, timestamp, priority) of holder ``h``'s receipt about robot ``k``, ``D[h, k]``
 its distance; ``E`` energies, ``C`` carrying, ``A`` alive, ``R`` arrived flags.
 
-A module is generated per (rule, robot count, parameters), written to the kernel
-cache (``$MRTM_CACHE_DIR``, else ``~/.cache/mrtm/kernels``) under the hash of its
-source, and numba caches its machine code beside it; the source is always
-generated anew and executed from memory, never read back from the cache.
-Pair functions whose generated body does not depend on the pair (the rule ignores
-who merges) are shared.
+Two modules are generated: one per (rule, robot count) with ``expire`` and
+``merge``, and one per world (robot count and energy parameters) with the
+rule-independent ``turn`` and ``heartbeat``, shared by every rule.  Each is written
+to the kernel cache (``$MRTM_CACHE_DIR``, else ``~/.cache/mrtm/kernels``) under the
+hash of its source, and numba caches its machine code beside it, together with the
+engine's loop compiled against the rule; the source is always generated anew and
+executed from memory, never read back from the cache.  Programs that do not depend
+on the pair (the rule ignores who merges) are compiled once for all pairs.
 """
 
 from __future__ import annotations
