@@ -47,3 +47,19 @@ def test_decoding_values() -> None:
     assert decode_value(m, z3.Not(b)) is False and decode_value(m, 7) == 7
     with pytest.raises(ValueError, match="cannot decode"):
         decode_value(m, z3.StringVal("s"))
+
+
+def test_an_unreachable_algebra_violation_is_reported_with_its_z3_witness() -> None:
+    from mrtm.model import Model, Tick, get_profile
+    from mrtm.properties import check
+
+    r = check("authors", properties=["merge_idempotent"], budget=4)
+    v = r.verdict("merge_idempotent")
+    assert v.verdict == "violated" and v.data["reachable"] is False
+    ce = v.counterexample
+    assert ce is not None and ce.actions == [] and "not reached" in ce.note
+    assert ce.algebra is not None  # the operands z3 found
+    # the witness is a well-formed state of the model: one schedule per robot
+    assert len(ce.initial.robots) == ce.params.n_robots
+    model = Model(ce.params, get_profile("authors"))
+    assert model.step(ce.initial, Tick()).clock == ce.initial.clock + 1
