@@ -120,10 +120,8 @@ def _rule(args: argparse.Namespace) -> tuple[str, Any]:
     return args.rule, profile
 
 
-def _uncompilable(exc: UncompilableRule, label: str) -> ConfigError:
-    return ConfigError(
-        f"the compiled engine cannot run {label}: {exc} (or run it with --engine model)"
-    )
+def _uncompilable(exc: UncompilableRule, label: str, hint: str = "") -> ConfigError:
+    return ConfigError(f"the compiled engine cannot run {label}: {exc}{hint}")
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -147,7 +145,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
             say=lambda line: print(line, file=sys.stderr),
         )
     except UncompilableRule as exc:
-        raise ConfigError(f"the compiled engine cannot run {label}: {exc}") from None
+        raise _uncompilable(exc, label) from None
     cells = summarize(results)
     meta = {
         "profile": label,
@@ -243,7 +241,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
                 progress=_iter_progress(config.iterations),
             )
         except UncompilableRule as exc:
-            raise _uncompilable(exc, label) from None
+            raise _uncompilable(exc, label, " (or run it with --engine model)") from None
     for m in METRICS:
         print(
             f"{m:<11} {result.metrics[m]:.4f}"

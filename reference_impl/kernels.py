@@ -34,6 +34,7 @@ on the pair (the rule ignores who merges) are compiled once for all pairs.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import sys
@@ -340,6 +341,14 @@ def _writable_dir() -> Path:
 
 
 _BY_RULE: dict[tuple[Any, ...], Kernels] = {}
+_WORLDS: dict[Params, types.ModuleType] = {}
+
+
+def _traced_params(params: Params) -> Params:
+    """``params`` less what no traced step reads (the threshold is an argument of the
+    kernels, the initial energy part of the state): runs that differ only there share
+    their kernels and are traced once."""
+    return dataclasses.replace(params, expiration=None, initial_energy=0.0)
 
 
 def _key(profile: Profile, params: Params) -> tuple[Any, ...]:
@@ -379,12 +388,15 @@ def compile_profile(profile: Profile, params: Params) -> Kernels:
     UncompilableRule
         If a rule uses a construct the trace cannot follow (the message names it).
     """
+    params = _traced_params(params)
     key = _key(profile, params)
     known = _BY_RULE.get(key)
     if known is not None:
         return known
     with _LOCK:
-        world = _load(generate_world(params))
+        world = _WORLDS.get(params)
+        if world is None:
+            world = _WORLDS[params] = _load(generate_world(params))
         rules = _load(generate(profile, params, world.__name__))
         found = _LOADED.get(rules.__name__)
         if found is None:

@@ -64,15 +64,6 @@ class RunResult:
         return ["".join(str(int(t)) for t in row) for row in self.own_tasks]
 
 
-def place_xy(place: int, layout: world.Layout) -> tuple[float, float]:
-    """Coordinates of a model place code in a layout."""
-    if place == COLLECTION:
-        return layout.collection
-    if place >= CHARGER_BASE:
-        return layout.chargers[place - CHARGER_BASE]
-    return layout.treasures[place]
-
-
 def place_table(layout: world.Layout) -> np.ndarray:
     """Coordinates indexed by the model's place codes (rows of unused codes are NaN)."""
     table = np.full((COLLECTION + 1, 2), np.nan)
