@@ -34,6 +34,9 @@ _CORPUS_TRACE = sorted(CORPUS.glob("printed-*deadlock*.json"))[0]
 TRACE = str(Path(tempfile.mkdtemp(prefix="mrtm-fuzz-trace-")) / _CORPUS_TRACE.name)
 shutil.copyfile(_CORPUS_TRACE, TRACE)
 OK_CODES = {0, 1, 2, 130}
+#: A bound against a hang, not a speed target: stops are measured at 0.3-0.8 s here
+#: (the closing note of issue 12); a loaded machine may be slower.
+STOP_BOUND = 15.0
 
 
 def _mrtm(*args: str, **kw: object) -> subprocess.Popen[str]:
@@ -69,7 +72,7 @@ def _interrupt(
 
 def test_ctrl_c_stops_simulate_within_seconds() -> None:
     code, err, took = _interrupt(["simulate", "--iterations", "50000000"], 3.0)
-    assert code == 130 and took < 3.0
+    assert code == 130 and took < STOP_BOUND
     assert err.strip().splitlines()[-1] == "mrtm simulate: interrupted (what finished is kept)"
     assert "Traceback" not in err and "Segmentation" not in err
 
@@ -78,7 +81,7 @@ def test_ctrl_c_keeps_finished_trials_and_a_rerun_resumes(tmp_path: Path) -> Non
     out = tmp_path / "out"
     args = ["reproduce", "--jobs", "2", "--trials", "400", "--out", str(out), "--no-plot"]
     code, err, took = _interrupt(args, 1.0, until=out / "trials.jsonl")
-    assert code == 130 and took < 3.0, err
+    assert code == 130 and took < STOP_BOUND, err
     assert "Traceback" not in err
     kept = (out / "trials.jsonl").read_text().splitlines()
     assert kept and all(json.loads(line)["profile"] == "authors" for line in kept)
@@ -94,7 +97,7 @@ def test_ctrl_c_keeps_finished_trials_and_a_rerun_resumes(tmp_path: Path) -> Non
 
 def test_ctrl_c_stops_check_and_leaves_no_process_behind() -> None:
     code, err, took = _interrupt(["check", "--profile", "sound"], 4.0)
-    assert code == 130 and took < 3.0
+    assert code == 130 and took < STOP_BOUND
     assert "Traceback" not in err
 
 
@@ -125,8 +128,21 @@ def test_json_is_strict_and_dash_is_standard_output(capsys: pytest.CaptureFixtur
 
 
 def test_outputs_are_checked_before_the_work(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    # The work itself must never start: each entry point fails the test if it is reached.
+    import mrtm.reference_impl.commands as rc
+    import mrtm.tools.commands as tc
+    import mrtm.traces.commands as trc
+    import mrtm.traces.format as tf
+
+    def reached(*args: object, **kw: object) -> None:
+        pytest.fail("the work started before its outputs were checked")
+
+    monkeypatch.setattr(trc, "check", reached)
+    monkeypatch.setattr(rc, "run_experiments", reached)
+    monkeypatch.setattr(tc, "compare_rules", reached)
+    monkeypatch.setattr(tf, "load_trace", reached)
     blocker = tmp_path / "file"
     blocker.write_text("x")
     cases = [
@@ -138,9 +154,7 @@ def test_outputs_are_checked_before_the_work(
         ["trace", "export", "--itf", TRACE, "-o", str(blocker / "x.itf.json")],
     ]
     for argv in cases:
-        t = time.perf_counter()
         assert main(argv) == 2, argv
-        assert time.perf_counter() - t < 2.0, argv  # refused before any work
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "Traceback" not in err, (argv, err)
 
@@ -313,7 +327,7 @@ def test_the_fuzzer_runs_every_subcommand_in_process(
         assert "Traceback" not in cap.err and "internal error" not in cap.err, (argv, cap.err)
         if code == 2:
             assert cap.err.strip().count("\n") == 0, (argv, cap.err)  # one line
-        assert time.perf_counter() - t < 20, argv
+        assert time.perf_counter() - t < 120, argv  # a hang, not a speed target
 
     one()
     assert _tree_digest() == before  # nothing of the checkout was written
