@@ -14,6 +14,7 @@ from .errors import (
     ConfigError,
     InvalidScheduleError,
     MrtmError,
+    RuleError,
     UnknownNameError,
 )
 from .iteration import Environment, iteration_steps
@@ -96,6 +97,7 @@ __all__ = [
     "Act",
     "Action",
     "ActionNotEnabled",
+    "RuleError",
     "Arrive",
     "ConfigError",
     "Drain",

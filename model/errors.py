@@ -38,6 +38,11 @@ class InvalidScheduleError(MrtmError, ValueError):
     """A schedule breaks its invariant (one receipt per robot, indexed by robot id)."""
 
 
+class RuleError(MrtmError, TypeError):
+    """A user's rule returned something of the wrong shape (a merge must return two
+    schedules, an expiry a receipt): the rule's fault, not mrtm's."""
+
+
 class ActionNotEnabled(MrtmError):
     """``step`` was given an action whose precondition does not hold in the state.
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
+from .errors import RuleError
 from .ops import Ops
 from .receipt import COLLECTION, NO_PLACE, Receipt, Schedule, TaskType, charger, treasure
 
@@ -168,6 +169,14 @@ def heartbeat(ops: Ops, own: Receipt, now: Any, distance: Any) -> Receipt:
     )
 
 
+def _shape(value: Any) -> str:
+    if isinstance(value, Schedule):
+        return f"a schedule of {len(value)}"
+    if isinstance(value, tuple):
+        return "(" + ", ".join(_shape(v) for v in value) + ")"
+    return type(value).__name__
+
+
 def expire_schedule(
     ops: Ops, rule: ExpiryRule, schedule: Schedule, i: int, now: Any, threshold: Any
 ) -> Schedule:
@@ -175,9 +184,15 @@ def expire_schedule(
 
     A robot never expires its own receipt.
     """
-    return Schedule(
-        tuple(r if k == i else rule.expire(ops, r, now, threshold) for k, r in enumerate(schedule))
-    )
+    out = []
+    for k, r in enumerate(schedule):
+        new = r if k == i else rule.expire(ops, r, now, threshold)
+        if not isinstance(new, Receipt):
+            raise RuleError(
+                f"expiry rule {rule.name!r} must return a Receipt, got {type(new).__name__}"
+            )
+        out.append(new)
+    return Schedule(tuple(out))
 
 
 def exchange(
@@ -195,5 +210,14 @@ def exchange(
     A dead robot starts no merges: the schedules stay as they were (others still
     merge with it on their own turns).
     """
-    new_a, new_b = rule.merge(ops, a, b, i, j, now)
-    return ops.ite(alive_i, (new_a, new_b), (a, b))
+    result = rule.merge(ops, a, b, i, j, now)
+    if not (
+        isinstance(result, tuple)
+        and len(result) == 2
+        and all(isinstance(s, Schedule) and len(s) == len(a) for s in result)
+    ):
+        raise RuleError(
+            f"merge rule {rule.name!r} must return two schedules of {len(a)} receipts "
+            f"(robot i's, robot j's), got {_shape(result)}"
+        )
+    return ops.ite(alive_i, result, (a, b))

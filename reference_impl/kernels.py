@@ -102,9 +102,8 @@ def _store_receipt(g: Graph, row: str, k: int, r: Receipt, what: str) -> list[tu
     return out
 
 
-def _store_schedule(g: Graph, row: str, s: Schedule, n: int, what: str) -> list[tuple[str, Any]]:
-    if not isinstance(s, Schedule) or len(s) != n:
-        raise UncompilableRule(f"{what} returned {type(s).__name__}, not a schedule of {n}")
+def _store_schedule(g: Graph, row: str, s: Schedule, what: str) -> list[tuple[str, Any]]:
+    # machine.expire_schedule and machine.exchange have checked the shape (RuleError)
     out: list[tuple[str, Any]] = []
     for k, r in enumerate(s):
         out += _store_receipt(g, row, k, r, what)
@@ -147,7 +146,7 @@ def _expire_body(profile: Profile, n: int, h: int) -> Program:
     s = _schedule(g, str(h), n)
     now, threshold = g.input("now", "i"), g.input("threshold", "i")
     new = machine.expire_schedule(TRACE, profile.expiry, s, h, now, threshold)
-    return program(g, _store_schedule(g, str(h), new, n, f"expiry rule {profile.expiry.name!r}"))
+    return program(g, _store_schedule(g, str(h), new, f"expiry rule {profile.expiry.name!r}"))
 
 
 def _merge_body(profile: Profile, n: int, i: int, j: int) -> Program:
@@ -155,11 +154,8 @@ def _merge_body(profile: Profile, n: int, i: int, j: int) -> Program:
     a, b = _schedule(g, "hi", n), _schedule(g, "hj", n)
     alive, now = g.input("A[hi]", "b"), g.input("now", "i")
     what = f"merge rule {profile.merge.name!r}"
-    result = machine.exchange(TRACE, profile.merge, a, b, alive, i, j, now)
-    if not (isinstance(result, tuple) and len(result) == 2):
-        raise UncompilableRule(f"{what} must return two schedules")
-    new_a, new_b = result
-    out = _store_schedule(g, "hi", new_a, n, what) + _store_schedule(g, "hj", new_b, n, what)
+    new_a, new_b = machine.exchange(TRACE, profile.merge, a, b, alive, i, j, now)
+    out = _store_schedule(g, "hi", new_a, what) + _store_schedule(g, "hj", new_b, what)
     return program(g, out)
 
 

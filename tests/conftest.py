@@ -1,0 +1,89 @@
+"""The coverage gate: branch coverage per package of the whole default suite.
+
+pytest-cov measures every run (``[tool.coverage]`` in pyproject.toml, the CLI's
+subprocesses included).  When the whole default suite ran and passed, this hook
+checks each package against its target and fails the run if one falls short; a
+run of a subset (file arguments, ``-k``, another ``-m``) only reports.  The figure
+is coverage.py's with ``branch = true``: covered lines and branches over all of them.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+
+import pytest
+
+#: Combined line+branch coverage each package must reach (issue 12).
+TARGETS = {
+    "model": 95.0,
+    "properties": 95.0,
+    "reference_impl": 90.0,
+    "traces": 90.0,
+    "tools": 90.0,
+    "mrtm": 90.0,
+}
+
+_KEY = pytest.StashKey[list[str]]()
+
+
+def _whole_default_suite(config: pytest.Config) -> bool:
+    opt = config.option
+    return (
+        [Path(a).resolve() for a in config.args] == [config.rootpath / "tests"]
+        and not opt.keyword
+        and opt.markexpr in ("not slow", "")
+        and not getattr(opt, "lf", False)
+        and not getattr(opt, "deselect", None)
+    )
+
+
+def per_package(report: dict) -> dict[str, tuple[int, int]]:
+    """``{package: (covered, total)}`` lines and branches, from coverage's JSON report."""
+    out: dict[str, list[int]] = defaultdict(lambda: [0, 0])
+    for name, data in report["files"].items():
+        s = data["summary"]
+        acc = out[Path(name).parts[0]]
+        acc[0] += s["covered_lines"] + s.get("covered_branches", 0)
+        acc[1] += s["num_statements"] + s.get("num_branches", 0)
+    return {k: (v[0], v[1]) for k, v in sorted(out.items())}
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    plugin = session.config.pluginmanager.getplugin("_cov")
+    controller = getattr(plugin, "cov_controller", None)
+    cov = getattr(controller, "cov", None)
+    if cov is None or getattr(session.config, "workerinput", None) is not None:
+        return  # coverage off (--no-cov), or an xdist worker: the controller gates
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "coverage.json"
+        try:
+            cov.json_report(outfile=str(path))
+        except Exception as exc:  # no data (nothing measured): say so, gate nothing
+            session.config.stash[_KEY] = [f"coverage gate: no report ({exc})"]
+            return
+        report = json.loads(path.read_text())
+    gate = _whole_default_suite(session.config) and exitstatus == 0
+    lines, short = [], []
+    for pkg, (covered, total) in per_package(report).items():
+        pct = 100.0 * covered / total if total else 100.0
+        target = TARGETS.get(pkg)
+        mark = ""
+        if target is not None and pct < target:
+            mark = f"  below the target of {target:.0f}%"
+            short.append(pkg)
+        lines.append(f"  {pkg + '/':<16} {pct:5.1f}%  ({covered}/{total}){mark}")
+    head = "branch coverage per package" + ("" if gate else " (a subset ran: not gated)")
+    session.config.stash[_KEY] = [head, *lines]
+    if gate and short:
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
+        session.config.stash[_KEY].append(f"coverage gate failed: {', '.join(short)}")
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:  # type: ignore[no-untyped-def]
+    for line in config.stash.get(_KEY, []):
+        terminalreporter.write_line(line)
+
