@@ -16,6 +16,10 @@ import sys
 from .errors import ConfigError, UnknownNameError
 from .rules import EXPIRY_RULES, MergeRule, Profile, get_profile
 
+#: Files of the users' rule modules imported so far: an exception raised in one of
+#: them is the rule's fault, and the command line says so (not "a bug in mrtm").
+USER_FILES: set[str] = set()
+
 _SPEC = re.compile(r"^[A-Za-z_][\w]*(\.[A-Za-z_][\w]*)*:[A-Za-z_]\w*$")
 
 
@@ -85,7 +89,7 @@ def _import(name: str) -> object:
     if cwd not in sys.path and "" not in sys.path:
         sys.path.insert(0, cwd)
     try:
-        return importlib.import_module(name)
+        module = importlib.import_module(name)
     except ImportError as exc:
         raise ConfigError(f"cannot import rule module {name!r}: {exc}") from None
     except Exception as exc:  # the user's module raised while importing: quote its error
@@ -100,3 +104,7 @@ def _import(name: str) -> object:
         raise ConfigError(
             f"rule module {name!r} failed to import{where}: {type(exc).__name__}: {exc}"
         ) from None
+    path = getattr(module, "__file__", None)
+    if path:
+        USER_FILES.add(os.path.abspath(path))
+    return module

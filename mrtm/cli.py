@@ -91,11 +91,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     except Exception as exc:  # a bug, not the user's fault: one line, the traceback on request
         if os.environ.get("MRTM_DEBUG"):
             raise
+        where = _user_frame(exc)
+        if where is not None:  # raised in the user's own rule module
+            _say(
+                f"{name}: error: your rule raised {type(exc).__name__}: {exc} (at {where}; "
+                "MRTM_DEBUG=1 shows the traceback)"
+            )
+            return EXIT_USAGE
         _say(
             f"{name}: internal error: {type(exc).__name__}: {exc} "
             "(a bug in mrtm; MRTM_DEBUG=1 shows the traceback)"
         )
         return EXIT_INTERNAL
+
+
+def _user_frame(exc: BaseException) -> str | None:
+    """``file:line`` of the innermost frame of ``exc`` in a user's rule module (one
+    ``--rule`` imported), if the exception came from there."""
+    from mrtm.model.resolve import USER_FILES
+
+    found = None
+    tb = exc.__traceback__
+    while tb is not None:
+        path = tb.tb_frame.f_code.co_filename
+        if os.path.abspath(path) in USER_FILES:
+            found = f"{path}:{tb.tb_lineno}"
+        tb = tb.tb_next
+    return found
 
 
 def _say(line: str) -> None:

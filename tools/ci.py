@@ -159,7 +159,9 @@ def check_rule(
     The result is cached per argument set, so the tests of one suite share one check.
     """
     key = (
-        rule if isinstance(rule, str) else id(rule),
+        # the object itself, not id(): the cache keeps it alive, so no other rule can
+        # reuse its id and receive its result
+        rule,
         None if properties is None else tuple(properties),
         budget,
         settings,

@@ -106,6 +106,9 @@ class Comparison:
         ]
 
     def metric_rows(self) -> list[MetricRow]:
+        """Per experiment and metric: both rules' statistics (none if no trial ran)."""
+        if not self.a.trials or not self.b.trials:  # run_metrics=False (--no-metrics)
+            return []
         rows = []
         for e in self.experiments:
             for m in METRICS:

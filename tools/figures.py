@@ -13,11 +13,14 @@ simulator runs (:mod:`mrtm.reference_impl`) and the verdict manifest.
 from __future__ import annotations
 
 import argparse
+import sys
 import tempfile
 from collections.abc import Callable, Sequence
 from functools import cache
 from pathlib import Path
 from typing import Any
+
+from mrtm.model import MrtmError
 
 FigureFn = Callable[[Path], None]
 
@@ -302,8 +305,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--only", nargs="+", metavar="NAME", help=f"some of: {', '.join(sorted(FIGURES))}"
     )
     args = ap.parse_args(argv)
-    for path in make_figures(args.out, args.only):
-        print(f"wrote {path}")
+    try:
+        for path in make_figures(args.out, args.only):
+            print(f"wrote {path}")
+    except MrtmError as exc:
+        print(f"{ap.prog}: error: {exc}", file=sys.stderr)
+        return 2
     return 0
 
 

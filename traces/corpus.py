@@ -182,6 +182,11 @@ def sim_entries(folder: Path, expected: dict[str, dict[str, str]]) -> list[dict[
     from .shrink import shrink
 
     source = folder / SIM_SOURCE
+    if not source.exists():  # a check with a small budget may not find that deadlock
+        raise ConfigError(
+            f"{source}: the printed check found no no_permanent_deadlock counterexample, "
+            "and the simulator entries are cut from its run (a larger --budget finds it)"
+        )
     rep = replay_sim(load_trace(source))
     run = write_trace(folder / SIM_SOURCE.replace(".json", "-sim-run.json"), run_as_trace(rep))
     small = shrink(load_trace(run))

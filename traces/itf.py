@@ -134,7 +134,10 @@ def itf_problems(doc: Any) -> list[str]:
             bad.append(f"{p}: variables {sorted(keys)} are not vars {sorted(names)}")
         for var in sorted(keys):
             _expr(st[var], f"{p}.{var}", bad)
-    if "loop" in doc and not (isinstance(doc["loop"], int) and 0 <= doc["loop"] < len(states)):
+    loop = doc.get("loop")
+    if "loop" in doc and not (
+        isinstance(loop, int) and not isinstance(loop, bool) and 0 <= loop < len(states)
+    ):
         bad.append("$.loop: not a state index")
     return bad
 
