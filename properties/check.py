@@ -280,6 +280,8 @@ def check(
     run_props = [p for p in names if p not in ALGEBRA and p not in WITNESSES]
     reach = [law for law, rs in algebra_results.items() if any(r.operands for r in rs)]
     searched = run_props + reach
+    # witnesses asked for on their own are looked for by the BFS alone
+    wanted = [] if searched else [p for p in names if p in WITNESSES]
     found: dict[str, Hit] = {}
     obs = Observations()
     notes: list[str] = []
@@ -289,18 +291,18 @@ def check(
     search_budget = max(0.0, deadline - t_search)
     bfs_budget = 0.6 * search_budget
     for sc, depth, share, threshold in scenarios(expiration):
-        if not searched:
+        if not searched and all(obs.witnesses.get(w) for w in wanted):
             break
         im = IterationModel.of(profile, sc)
         mon = Monitor(im.model, run_props, reach, threshold=threshold)
         local_deadline = min(deadline, time.perf_counter() + share * bfs_budget)
-        res = bfs(
-            im,
-            mon,
-            depth,
-            local_deadline,
-            stop_when=lambda f: all(p in f or p in found for p in searched),
-        )
+
+        def done(f: dict[str, Found], mon: Monitor = mon) -> bool:
+            if searched:
+                return all(p in f or p in found for p in searched)
+            return all(obs.witnesses.get(w) or mon.obs.witnesses.get(w) for w in wanted)
+
+        res = bfs(im, mon, depth, local_deadline, stop_when=done)
         obs.merge(res.obs)
         depths.append(res.depth)
         states.append(res.states)
@@ -453,7 +455,13 @@ def _algebra_verdict(
                 "proved on symbolic schedules (wf_receipt domain)",
                 data={"z3_seconds": timings},
             )
-        return Verdict(name, "unknown", "z3: timeout", secs, data={"z3_seconds": timings})
+        # a timeout, a query beyond z3 (status unknown), or a model that did not replay
+        why = "; ".join(
+            f"{r.query}: {r.note or 'no answer (timeout or beyond z3)'}"
+            for r in results
+            if r.status != "proved"
+        )
+        return Verdict(name, "unknown", "z3: no answer", secs, why, data={"z3_seconds": timings})
     operands = [_sched_dicts(s) for s in cex.operands]
     algebra = {
         "law": name,

@@ -750,17 +750,15 @@ def run_for_check(
     """
     deadline = time.perf_counter() + seconds
     props = [p for p in properties if p in BMC_PROPERTIES]
-    runs: list[BmcRun] = []
-    failed: list[BmcResult] = []
-    for n, depth in CHECK_DEPTHS.items():
-        params = bmc_params(n, expiration)
-        try:
-            runs.append(BmcRun(profile, n, depth, props, check_witnesses(props), params))
-        except Exception as exc:  # a user rule that cannot run on z3 terms
-            failed.append(BmcResult(profile.name, n, params, tuple(props), error=_error(exc)))
+    # building a run calls no rule: a rule that cannot run on z3 terms fails in
+    # advance(), and that failure is reported below
+    runs = [
+        BmcRun(profile, n, depth, props, check_witnesses(props), bmc_params(n, expiration))
+        for n, depth in CHECK_DEPTHS.items()
+    ]
 
     def snapshot() -> Snapshot:
-        return sorted(failed + [r.result for r in runs], key=lambda r: r.n)
+        return sorted((r.result for r in runs), key=lambda r: r.n)
 
     live = list(runs)
     while live and time.perf_counter() < deadline:

@@ -55,9 +55,7 @@ class Z3Result:
     data: dict[str, Any] = field(default_factory=dict)
 
 
-def _solve(
-    goal_negation: Any, timeout_ms: int, nice: Any = None
-) -> tuple[str, z3.ModelRef | None, float]:
+def _solve(goal_negation: Any, timeout_ms: int, nice: Any) -> tuple[str, z3.ModelRef | None, float]:
     """Check ``goal_negation``; on sat, try once more under ``nice`` (small, readable
     values) so that a counterexample reads well.  The time reported is the first query's."""
     s = z3.Solver()
@@ -68,10 +66,9 @@ def _solve(
     dt = time.perf_counter() - t0
     if r == z3.sat:
         model = s.model()
-        if nice is not None:
-            s.add(nice)
-            if s.check() == z3.sat:
-                model = s.model()
+        s.add(nice)
+        if s.check() == z3.sat:
+            model = s.model()
         return "sat", model, dt
     if r == z3.unsat:
         return "unsat", None, dt
