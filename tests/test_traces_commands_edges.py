@@ -16,7 +16,6 @@ from mrtm.properties.check import DEFAULT_BUDGET, Report, Verdict
 from mrtm.traces import commands
 from mrtm.traces.corpus import corpus_dir
 from mrtm.traces.format import load_trace
-from mrtm.traces.replay import replay
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: object) -> tuple[int, str, str]:
@@ -134,26 +133,19 @@ def test_replay_renders_a_gif(tmp_path: Path, capsys: pytest.CaptureFixture[str]
         assert im.format == "GIF" and im.n_frames >= 2
 
 
-def test_shrink_says_when_it_falls_back_to_single_actions(
+def test_shrink_refuses_a_trace_that_is_not_a_protocol_run(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """A BMC trace is not made of whole iterations: fair mode cannot re-expand it, so
-    the shrink removes single actions instead, and says so."""
+    """A BMC trace is not made of whole iterations, and the protocol run of its links
+    does not violate: there is no protocol run to shrink it to (shrinking used to
+    fall back to deleting single small steps, which returned no protocol run)."""
     source = corpus_dir() / "authors-no_stale_resurrection.json"
     out = tmp_path / "small.json"
-    code, text, _ = run(capsys, "shrink", source, "-o", out)
-    assert code == 0
-    summary, note, wrote = text.strip().splitlines()
-    assert summary.startswith("no_stale_resurrection: ") and ", all, " in summary
-    assert note.startswith("note: re-expanding the trace's environment does not give its "
-                           "violation back")  # fmt: skip
-    assert note.endswith("shrank the actions instead")
-    assert wrote == f"wrote {out}"
-    small = load_trace(out)
-    assert small.property == "no_stale_resurrection" and small.target == "authors"
-    assert small.note.endswith("shrunk (mrtm shrink --mode all)")
-    assert len(small.actions) <= len(load_trace(source).actions)
-    assert replay(small).reproduced
+    code, text, err = run(capsys, "shrink", source, "-o", out)
+    assert (code, text) == (2, "")
+    assert err.count("\n") == 1 and "not a run of the protocol (step 1 is Tick()" in err
+    assert err.rstrip().endswith("no protocol run to shrink to")
+    assert not out.exists()
 
 
 def test_trace_without_an_action_prints_its_help_and_exits_2(

@@ -90,29 +90,31 @@ def test_padded_traces_shrink_back(
         assert first_violation(mon, states, acts, small.property) is None, atom
 
 
-def test_mode_all_goes_below_whole_turns() -> None:
-    big = padded("printed-no_double_pick.json", 4)
+def test_mode_all_goes_on_until_no_iteration_or_choice_can_go() -> None:
+    """``all`` repeats ``fair``'s passes, iterations and choices together, until a round
+    removes nothing: here it gets below ``fair``, and the result is still a protocol
+    run (``all`` used to delete single small steps, mandated ones included)."""
+    big = padded("printed-no_double_pick.json", 4, extra=10)
     fair, every = shrink(big), shrink(big, mode="all")
-    assert len(every.trace.actions) < len(fair.trace.actions)
-    assert every.mode == "all" and replay(every.trace).reproduced
-    # every action of the result is needed
-    for k in range(len(every.trace.actions)):
-        rest = every.trace.actions[:k] + every.trace.actions[k + 1 :]
-        model = Model(big.params, get_profile("printed"))
-        s, ok = big.initial, []
-        for a in rest:
-            try:
-                s2 = model.step(s, a)
-            except Exception:
-                continue
-            ok.append(a)
-            s = s2
-        trace = with_actions(big, get_profile("printed"), ok, len(ok) - 1)
-        assert replay(trace).violated_at is None
+    assert len(every.trace.actions) < len(fair.trace.actions) < len(big.actions)
+    assert every.mode == "all" and every.minimal and replay(every.trace).reproduced
+    profile = get_profile("printed")
+    env = environment(every.trace, verify_digests(every.trace, profile))
+    again, _ = expand(env, profile, big.params, big.initial)
+    n = len(every.trace.actions)  # its steps are what its environment gives (the last
+    assert tuple(again[:n]) == every.trace.actions  # iteration is cut at the violation)
+    # 1-minimal over iterations and choices together
+    atoms = atoms_of(env.choices)
+    mon = monitor_for(every.trace, Model(big.params, profile))
+    for k, atom in enumerate(atoms):
+        acts, states = expand(env, profile, big.params, big.initial,
+                              choices_of(atoms[:k] + atoms[k + 1 :]))  # fmt: skip
+        at = first_violation(mon, states, acts, big.property)
+        assert at is None or at >= len(every.trace.actions), atom
 
 
 def test_mode_all_drops_actions_that_are_no_longer_enabled() -> None:
-    """Exchanges over links a removed SetLinks made are dropped, not errors."""
+    """Every Exchange of a shrunk trace is over a link that is up at that step."""
     big = padded("printed-no_double_pick.json", 3)
     res = shrink(big, mode="all")
     links = set()

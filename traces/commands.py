@@ -304,15 +304,23 @@ def _register_shrink(subparsers: Any) -> None:
     p = subparsers.add_parser(
         "shrink",
         help="minimise a trace (delta debugging), keeping its violation",
-        description="Delta debugging (ddmin) on a trace, keeping the same property violated. "
-        "--mode fair (default) removes whole iterations and single environment choices (links, "
-        "arrivals, silences) and re-derives every robot's turn; --mode all removes single "
-        "actions as well (actions no longer enabled are dropped).  " + EXIT_CODES,
+        description="Delta debugging (ddmin) on a trace, keeping the same property violated.  "
+        "The result is always a run the protocol can make: the shrinker never deletes a small "
+        "step; it removes whole iterations and single environment choices (a link, an arrival, "
+        "a silence) and re-derives every robot's turn in the protocol's order, and the result "
+        "is re-checked (its violation reproduces; its steps are exactly what its environment "
+        "re-derives).  A trace that is not a protocol run (a z3 BMC trace) is shrunk from the "
+        "protocol run of its environment, or refused when that does not violate.  " + EXIT_CODES,
     )
     p.add_argument("trace", type=Path, metavar="TRACE")
     p.add_argument("-o", "--output", type=Path, metavar="OUT",
                    help="where to write the shrunk trace (default: TRACE with .shrunk.json)")  # fmt: skip
-    p.add_argument("--mode", choices=("fair", "all"), default="fair")
+    p.add_argument(
+        "--mode", choices=("fair", "all"), default="fair",
+        help="fair (default): whole iterations, then single choices, one round; all: rounds "
+        "until none removes anything, iterations and choices together (at most as long as "
+        "fair, more tests).  Both return protocol runs",
+    )  # fmt: skip
     p.add_argument("--rule", metavar="MODULE:ATTR", help="the user rule a trace was made with")
     p.add_argument(
         "--budget", type=positive_float, metavar="SECONDS", help="stop early (not minimal)"

@@ -191,7 +191,8 @@ def check_expansion(
     """Re-expanding ``env`` under the trace's own profile must give the trace back.
 
     Otherwise the trace is not a sequence of whole iterations (a hand-made trace,
-    or one shrunk with ``--mode all``) and cannot be re-targeted;
+    or a z3 BMC counterexample, which interleaves small steps freely) and cannot be
+    re-targeted;
     :class:`TraceError` names the first step that differs.
     """
     again, _ = expand(env, profile, trace.params, states[0])

@@ -1,33 +1,48 @@
-"""Shrink a trace: delta debugging (ddmin), the same violation kept.
+"""Shrink a trace: delta debugging (ddmin), the same violation kept, a protocol run out.
+
+A shrunk trace is always a run the protocol can make.  The shrinker never
+deletes a small step: it removes only what the *environment* decides (a link up
+in iteration k, robot i arriving in iteration k, robot i falling silent in
+iteration k) and whole iterations, and re-derives every candidate's small steps
+from those choices with :func:`mrtm.model.iteration_steps`
+(:class:`mrtm.traces.environment.Expander`: the travelled and reported distances
+of each iteration as the trace recorded them).  So every robot still takes every
+mandated step (Expire, Exchange with each neighbour, Drain, Act, Heartbeat) in
+every iteration, in the authors' order; deleting small steps instead finds
+"violations" the protocol cannot have (a deadlock in which the waiting robot
+never runs its state machine, an inconsistency between linked robots that never
+exchange), which the correct rule "violates" as well.
+
+A candidate *passes* when
+
+* the trace's property is violated on it (the run is cut right after that step),
+* it is a protocol run: re-deriving its steps from its *own* environment
+  (:func:`mrtm.traces.environment.environment`, then ``iteration_steps``) gives
+  exactly its steps (:func:`protocol_problem`), and
+* it is no longer than the run it started from.
 
 Two modes.
 
 ``fair`` (default)
-    ddmin on the trace's *environment*: first whole iterations, then the single
-    choices inside the iterations that stay (a link up in iteration k, robot i
-    arriving in iteration k, robot i falling silent in iteration k).  Every
-    candidate is re-expanded into small steps by :func:`mrtm.model.iteration_steps`
-    (:mod:`mrtm.traces.environment`: the travelled and reported distances of each
-    iteration as the trace recorded them), so every robot still takes its turn
-    (Expire, Exchange with each neighbour, Act, Heartbeat) in every iteration, in
-    the authors' order: the result is a run of the protocol, not a run in which a
-    robot simply never acts.  This works for check traces and for runs cut from
-    the simulator alike; a trace that is not a sequence of whole iterations (one
-    shrunk with ``all``) falls back to ``all``.
-
+    ddmin over whole iterations, then over the single choices of the iterations
+    that stay; 1-minimal over the choices (removing any one remaining choice
+    fails the test above).
 ``all``
-    ddmin on the action list itself (whole iterations, then single actions).  A
-    candidate is executed from the initial state; an action no longer enabled
-    there (``Model.step`` raises, e.g. an ``Exchange`` over a link a removed
-    ``SetLinks`` made) is dropped.  The shortest results, but they may leave out a
-    robot's turn altogether (a deadlock in which the waiting robot never runs its
-    state machine).
+    ``fair``'s round, then rounds over whole iterations and choices together
+    (an iteration removable at the finest level too) until a round removes
+    nothing, each never longer than the one before: 1-minimal over iterations
+    and choices together, at most as long as ``fair``, 1.5 to 3 times the tests.
+    (It used to delete single small steps, mandated ones included: its results
+    were not runs of the protocol.)
 
-In both, a candidate *passes* when the trace's property is violated (the run is
-cut right after that step), and ddmin ends 1-minimal at its finest level:
-removing any one remaining unit loses the violation.  Runs are cached by prefix
-(two candidates sharing their first k actions, or iterations, share the states
-and monitor ghosts after them).
+The result is re-checked before it is returned: it replays in the model, its
+violation reproduces at its last step under the trace's own rule, and it is a
+protocol run.  A trace that is not a protocol run (a z3 BMC trace of arbitrary
+small-step interleavings, a hand-edited one) is shrunk from the re-expansion of
+its environment when that still violates the property (noted), and refused
+(:class:`~mrtm.model.ConfigError`) when it does not: there is no protocol run to
+return.  Runs are cached by prefix (two candidates sharing their first k
+iterations share the states and monitor ghosts after them).
 """
 
 from __future__ import annotations
@@ -37,11 +52,11 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from typing import Any, Generic, TypeVar
 
-from mrtm.model import Action, ConfigError, Model, MrtmError, Profile, State, Tick
+from mrtm.model import Action, ConfigError, Model, Profile, State
 from mrtm.properties.monitors import Ghost
 
-from .environment import Choice, Environment, Expander, environment
-from .format import Trace, verify_digests, with_actions
+from .environment import Choice, Environment, Expander, environment, expand
+from .format import Trace, describe_action, verify_digests, with_actions
 from .replay import first_violation, monitor_for, replay, trace_profile
 
 T = TypeVar("T")
@@ -133,16 +148,16 @@ def ddmin(
     return items, True
 
 
-# --------------------------------------------------------------- action level
+# ---------------------------------------------------------------- the runner
 
 
 class Runner(Generic[U]):
     """Runs candidates (lists of units) from the initial state, with a prefix cache.
 
-    ``expand(state, unit)`` gives the small steps one unit makes from ``state`` (an
-    action: itself, or nothing when not enabled; an iteration's choice: its steps).
-    Two candidates that share their first k units share the states and monitor
-    ghosts after them, so a test re-executes only its tail.
+    ``expand(state, unit)`` gives the small steps one unit (an iteration's
+    environment choice) makes from ``state``.  Two candidates that share their
+    first k units share the states and monitor ghosts after them, so a test
+    re-executes only its tail.
     """
 
     def __init__(
@@ -188,28 +203,6 @@ class Runner(Generic[U]):
         return None
 
 
-def action_runner(trace: Trace, model: Model) -> Runner[Action]:
-    """Units are single actions; one no longer enabled is dropped."""
-
-    def expand(state: State, a: Action) -> list[tuple[Action, State]]:
-        try:
-            return [(a, model.step(state, a))]
-        except MrtmError:
-            return []
-
-    return Runner(trace, model, expand)
-
-
-def iterations_of(actions: Sequence[Action]) -> list[list[Action]]:
-    """The action list cut into iterations (each ends with its Tick)."""
-    out: list[list[Action]] = [[]]
-    for a in actions:
-        out[-1].append(a)
-        if isinstance(a, Tick):
-            out.append([])
-    return [g for g in out if g]
-
-
 def _all_indices(items: list[Any]) -> list[int]:
     return list(range(len(items)))
 
@@ -232,6 +225,7 @@ def atoms_of(choices: Sequence[Choice]) -> list[Atom]:
 
 
 def choices_of(atoms: Sequence[Atom]) -> list[Choice]:
+    """The iterations the atoms describe; the choices of a removed iteration go with it."""
     base: dict[int, Choice] = {}
     parts: dict[int, dict[str, list[Any]]] = {}
     for k, kind, what in atoms:
@@ -262,6 +256,39 @@ def _removable_atoms(atoms: list[Atom]) -> list[int]:
     return [k for k, a in enumerate(atoms) if a[1] != "iteration"]
 
 
+# ------------------------------------------------------------- protocol runs
+
+
+def _states(model: Model, initial: State, actions: Sequence[Action]) -> list[State]:
+    states = [initial]
+    for a in actions:
+        states.append(model.step(states[-1], a))
+    return states
+
+
+def _rederive(trace: Trace, profile: Profile, states: Sequence[State]) -> str | None:
+    env = environment(trace, states)
+    again, _ = expand(env, profile, trace.params, trace.initial)
+    for k, a in enumerate(trace.actions):
+        if k >= len(again) or again[k] != a:
+            got = "nothing more" if k >= len(again) else describe_action(again[k])
+            return f"step {k} is {describe_action(a)} where the protocol's turn order gives {got}"
+    return None
+
+
+def protocol_problem(trace: Trace, profile: Profile) -> str | None:
+    """None when ``trace`` is a run the protocol can make, else why not (one phrase).
+
+    A protocol run is one whose small steps are exactly what its own environment
+    (the links, arrivals, silences and distances of each iteration,
+    :func:`~mrtm.traces.environment.environment`) re-derives with
+    :func:`mrtm.model.iteration_steps`, no-op steps dropped; a last iteration cut
+    at the violation is a prefix of its re-derivation.  Raises
+    :class:`~mrtm.traces.format.TraceError` when the actions do not replay.
+    """
+    return _rederive(trace, profile, verify_digests(trace, profile))
+
+
 # ---------------------------------------------------------------------- shrink
 
 
@@ -272,10 +299,12 @@ def shrink(
     budget: float | None = None,
     progress: Callable[[int, int], None] | None = None,
 ) -> ShrinkResult:
-    """A 1-minimal trace violating the same property, from ``trace``.
+    """A shorter protocol run violating the same property, from ``trace``.
 
-    Raises :class:`~mrtm.model.ConfigError` when the trace does not reproduce its
-    violation (nothing to keep) or has no actions.
+    1-minimal (see the module docstring) unless the budget stopped it.  Raises
+    :class:`~mrtm.model.ConfigError` when the trace does not reproduce its
+    violation (nothing to keep), has no actions, or is not a protocol run and the
+    re-expansion of its environment does not violate the property either.
     """
     if mode not in MODES:
         raise ConfigError(f"shrink mode must be one of {list(MODES)}, got {mode!r}")
@@ -293,14 +322,7 @@ def shrink(
     total = len(cut.actions)
     deadline = None if budget is None else t0 + budget
     notes: list[str] = []
-    result: tuple[list[Action], bool, int] | None = None
-    if mode == "fair":
-        result = _shrink_fair(cut, profile, deadline, progress, total, notes)
-        if result is None:
-            mode = "all"
-    if result is None:
-        result = _shrink_all(cut, profile, deadline, progress, total)
-    actions, minimal, tests = result
+    actions, minimal, tests = _shrink(cut, profile, mode, deadline, progress, notes)
     if progress is not None:
         progress(total - len(actions), total)
     how = f"{trace.method}; shrunk ({mode}) by ddmin from {total} to {len(actions)} actions"
@@ -308,76 +330,99 @@ def shrink(
         trace, profile, actions, len(actions) - 1, method=how,
         note=(trace.note + "; " if trace.note else "") + f"shrunk (mrtm shrink --mode {mode})",
     )  # fmt: skip
+    _recheck(out, profile, rule)
     return ShrinkResult(out, total, tests, time.perf_counter() - t0, minimal, mode, tuple(notes))
 
 
-def _shrink_all(
-    trace: Trace,
-    profile: Profile,
-    deadline: float | None,
-    progress: Callable[[int, int], None] | None,
-    total: int,
-) -> tuple[list[Action], bool, int]:
-    runner = action_runner(trace, Model(trace.params, profile))
-
-    def groups(candidate: list[list[Action]]) -> list[list[Action]] | None:
-        hit = runner.run([a for g in candidate for a in g])
-        return None if hit is None else iterations_of(hit[1])
-
-    def singles(candidate: list[Action]) -> list[Action] | None:
-        hit = runner.run(candidate)
-        return None if hit is None else hit[1]
-
-    def report(items: list[Any]) -> None:
-        if progress is not None:
-            progress(total - len(runner.last), total)
-
-    start = singles(list(trace.actions))
-    assert start is not None  # the replay found the violation
-    parts, minimal = ddmin(iterations_of(start), _all_indices, groups, deadline, report)
-    actions = [a for g in parts for a in g]
-    if minimal:
-        actions, minimal = ddmin(actions, _all_indices, singles, deadline, report)
-    return actions, minimal, runner.tests
-
-
-def _shrink_fair(
-    trace: Trace,
-    profile: Profile,
-    deadline: float | None,
-    progress: Callable[[int, int], None] | None,
-    total: int,
-    notes: list[str],
-) -> tuple[list[Action], bool, int] | None:
-    env = environment(trace, verify_digests(trace, profile))
-    runner = choice_runner(trace, profile, env)
-    if runner.run(list(env.choices)) is None:
-        notes.append(
-            "re-expanding the trace's environment does not give its violation back (it is not "
-            "a sequence of whole iterations); shrank the actions instead"
+def _recheck(out: Trace, profile: Profile, rule: str | None) -> None:
+    """The result replays, reproduces at its last step, and is a protocol run."""
+    rep = replay(out, rule=rule)
+    problem = None if rep.reproduced else f"{out.property} does not reproduce on replay"
+    problem = problem or protocol_problem(out, profile)
+    if problem is not None:  # only a rule that is not a function of its inputs gets here
+        raise ConfigError(
+            f"{out.source}: the shrunk trace fails its re-check ({problem}); is the rule "
+            "deterministic?"
         )
-        return None
+
+
+def _shrink(
+    trace: Trace,
+    profile: Profile,
+    mode: str,
+    deadline: float | None,
+    progress: Callable[[int, int], None] | None,
+    notes: list[str],
+) -> tuple[list[Action], bool, int]:
+    states = verify_digests(trace, profile)
+    env = environment(trace, states)
+    runner = choice_runner(trace, profile, env)
+    model = runner.monitor.model
+    start = runner.run(list(env.choices))
+    problem = _rederive(trace, profile, states)
+    if problem is not None:
+        if start is None:
+            raise ConfigError(
+                f"{trace.source}: not a run of the protocol ({problem}; mrtm.model."
+                f"iteration_steps, from the trace's own links, arrivals and silences), and that "
+                f"protocol run does not violate {trace.property}: no protocol run to shrink to"
+            )
+        notes.append(
+            f"not a run of the protocol ({problem}); shrank the protocol run of its links, "
+            f"arrivals and silences instead ({len(start[1])} steps up to the violation)"
+        )
+    assert start is not None  # a protocol run re-derives itself, violation included
+    # ``bound``: no candidate may be longer than this (the start, then in ``all``'s
+    # extra rounds the current length); ``now``: the length of the current
+    # candidate (ddmin adopts every passing candidate at once).
+    bound, now = len(start[1]), len(start[1])
+    total = len(trace.actions)
+
+    def passes(hit: tuple[int, list[Action]] | None) -> bool:
+        """Violated (the runner said so), not longer than ``bound``, and a protocol run."""
+        nonlocal now
+        if hit is None or len(hit[1]) > bound:
+            return False
+        cand = replace(trace, actions=tuple(hit[1]), digests=())
+        if _rederive(cand, profile, _states(model, trace.initial, hit[1])) is not None:
+            return False
+        now = len(hit[1])
+        return True
 
     def iterations(candidate: list[Choice]) -> list[Choice] | None:
         hit = runner.run(candidate)
-        return None if hit is None else candidate[: hit[0]]
+        return candidate[: hit[0]] if hit is not None and passes(hit) else None
 
     def choices(atoms: list[Atom]) -> list[Atom] | None:
         cs = choices_of(atoms)
         hit = runner.run(cs)
-        return None if hit is None else atoms_of(cs[: hit[0]])
+        return atoms_of(cs[: hit[0]]) if hit is not None and passes(hit) else None
 
     def report(items: list[Any]) -> None:
         if progress is not None:
             progress(total - len(runner.last), total)
 
-    kept, minimal = ddmin(list(env.choices), _all_indices, iterations, deadline, report)
-    if minimal:
-        atoms, minimal = ddmin(atoms_of(kept), _removable_atoms, choices, deadline, report)
-        kept = choices_of(atoms)
+    kept = list(env.choices)[: start[0]]
+    finest: Callable[[list[Atom]], list[int]] = _removable_atoms
+    while True:  # fair: one round; all: rounds until one removes nothing
+        before = atoms_of(kept)
+        kept, minimal = ddmin(kept, _all_indices, iterations, deadline, report)
+        if minimal:
+            atoms, minimal = ddmin(atoms_of(kept), finest, choices, deadline, report)
+            kept = choices_of(atoms)
+        if mode == "fair" or not minimal or (finest is _all_indices and atoms_of(kept) == before):
+            break
+        finest, bound = _all_indices, now  # never longer than the round before
     hit = runner.run(kept)
-    assert hit is not None
+    assert hit is not None and passes(hit)
     return hit[1], minimal, runner.tests
 
 
-__all__ = ["MODES", "ShrinkResult", "ddmin", "first_violation", "shrink"]
+__all__ = [
+    "MODES",
+    "ShrinkResult",
+    "ddmin",
+    "first_violation",
+    "protocol_problem",
+    "shrink",
+]
