@@ -34,20 +34,25 @@ def free_treasure(ops: Ops, schedule: Schedule, n_treasures: int) -> Any:
     return chosen
 
 
+def charger_load(ops: Ops, schedule: Schedule, c: int) -> Any:
+    """How many receipts of ``schedule`` go to, wait at or recharge at charger ``c``."""
+    total: Any = 0
+    for r in schedule:
+        bound = ops.or_(
+            r.task == TaskType.GO_TO_RECHARGE,
+            r.task == TaskType.RECHARGING,
+            r.task == TaskType.WAIT_FOR_RECHARGING,
+        )
+        total = total + ops.ite(ops.and_(bound, r.location == charger(c)), 1, 0)
+    return total
+
+
 def least_used_charger(ops: Ops, schedule: Schedule, n_chargers: int) -> Any:
     """The charger with the fewest GO_TO_RECHARGE/RECHARGING/WAIT receipts in
     ``schedule``; the lowest index on ties."""
 
     def count(c: int) -> Any:
-        total: Any = 0
-        for r in schedule:
-            bound = ops.or_(
-                r.task == TaskType.GO_TO_RECHARGE,
-                r.task == TaskType.RECHARGING,
-                r.task == TaskType.WAIT_FOR_RECHARGING,
-            )
-            total = total + ops.ite(ops.and_(bound, r.location == charger(c)), 1, 0)
-        return total
+        return charger_load(ops, schedule, c)
 
     best: Any = charger(0)
     best_count = count(0)

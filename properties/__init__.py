@@ -17,7 +17,9 @@ from .check import (
     replay_violation,
     report_to_dict,
     resolve_target,
+    state_drift,
 )
+from .clauses import clause_results
 
 __all__ = [
     "CATALOG",
@@ -26,6 +28,7 @@ __all__ = [
     "Report",
     "Verdict",
     "check",
+    "clause_results",
     "expected_verdicts",
     "get_property",
     "load_manifest",
@@ -35,4 +38,5 @@ __all__ = [
     "replay_violation",
     "report_to_dict",
     "resolve_target",
+    "state_drift",
 ]

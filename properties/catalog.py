@@ -37,6 +37,9 @@ class Property:
         property not to be vacuous.
     algebra :
         True for the merge-algebra properties (decided by z3 on the rule itself).
+    clause :
+        True for the clause lemmas (:mod:`mrtm.properties.clauses`): one clause of the
+        protocol, decided by a z3 lemma on the rule functions, not by the run checkers.
     """
 
     name: str
@@ -46,6 +49,7 @@ class Property:
     doc: str
     witnesses: tuple[str, ...] = ()
     algebra: bool = False
+    clause: bool = False
 
 
 _SYM = (
@@ -63,6 +67,149 @@ _BMC = (
     "; and z3 bounded model checking of every small-step run (any interleaving of the "
     "model's actions, links chosen freely) of up to k steps from the initial state, "
     "n = 2 and 3 robots, one treasure, one charger, threshold 1"
+)
+
+_CLAUSE_DOMAIN = (
+    "every receipt satisfies wf_receipt; a robot's own receipt is live, DEAD exactly when the "
+    "robot is dead; an expired copy is an output of the profile's own expiry rule (none with "
+    "expiration off); no copy of robot k is fresher than k's own receipt"
+)
+
+
+def _clause(name: str, statement: str, scenario: str, source: str) -> Property:
+    return Property(
+        name,
+        "always",
+        f"{statement}; z3 lemma over {scenario}, every clock now >= 0 and every expiration "
+        "threshold >= 0 (properties/clauses.py)",
+        _CLAUSE_DOMAIN,
+        source,
+        clause=True,
+    )
+
+
+_PAIR = "two robots' symbolic schedules"
+_TRIO = "three robots' symbolic schedules (participants 0, 1 and a third robot)"
+
+_CLAUSE_PROPERTIES = (
+    _clause(
+        "priority_order",
+        "after robot h expires its copy of a third robot and exchanges with robot o, both hold "
+        "o's live copy when it is newer than the news h retired",
+        _TRIO + ", h = 0, 1",
+        "Algorithm 3 lines 2-5: the receipt of lower priority is replaced by the one of higher "
+        "priority (an observer's expiry does not outrank the owner's newer news)",
+    ),
+    _clause(
+        "timestamp_order",
+        "after an exchange both robots hold, for a third robot, the later of two copies of "
+        "equal priority and different timestamps",
+        _TRIO,
+        "Algorithm 3 lines 6-9: at equal priority the latest timestamp replaces the other",
+    ),
+    _clause(
+        "timestamp_tie",
+        "after an exchange both robots hold the same one of two different copies of a third "
+        "robot with equal priority and equal timestamp",
+        _TRIO,
+        "Algorithm 3, the case its branches skip: equal priority and equal timestamp",
+    ),
+    _clause(
+        "closest_keeps",
+        "of two robots that picked one treasure apart (each one's copy of the other older than "
+        "the other's receipt), after their exchange the closer still has its claim and the "
+        "farther does not, whichever robot is closer and whichever starts",
+        _PAIR,
+        "Algorithm 3 lines 12-13: the robot closest to the treasure keeps the task, the rest "
+        "re-assign an idle task",
+    ),
+    _clause(
+        "distance_tie",
+        "of two robots that picked one treasure apart at equal distances, after their exchange "
+        "exactly one still has its claim, whichever starts",
+        _PAIR,
+        "Algorithm 3's while loop on equal distances (the paper leaves the tie open)",
+    ),
+    _clause(
+        "pick_vs_collection",
+        "a robot picking a treasure and a robot carrying that treasure both keep their own "
+        "receipts when they exchange",
+        _PAIR,
+        "Table 1: Pick/Pick is judged by distance, Pick/Collection by timestamp and priority",
+    ),
+    _clause(
+        "loser_yields_itself",
+        "an exchange writes no receipt about a third robot: every third party's entry of both "
+        "results is one of the two copies it had (the loser of a conflict writes its own IDLE)",
+        _TRIO + ", every pair of participants",
+        "Section III-C: priority 1 means written by its real owner; the losers re-assign "
+        "themselves an idle task",
+    ),
+    _clause(
+        "expiry_fires",
+        "Check Expiration turns every live copy with now - timestamp > threshold into an "
+        "expired receipt (priority 0); with expiration off, any copy older than now",
+        "one symbolic copy in a schedule of two",
+        "Algorithm 2 lines 3-4 with the worked example's sign: now - timestamp > EXPIRATION "
+        "and priority > 0",
+    ),
+    _clause(
+        "expiry_only_live",
+        "Check Expiration leaves an expired copy (priority 0) unchanged",
+        "one symbolic copy in a schedule of two",
+        "Algorithm 2 line 4: only receipts with priority > 0 expire",
+    ),
+    _clause(
+        "expiry_output",
+        "whatever Check Expiration writes is IDLE, with no places, priority 0 and distance 0",
+        "one symbolic copy in a schedule of two",
+        "Algorithm 2 line 6: the expired receipt is an IDLE receipt with priority 0",
+    ),
+    _clause(
+        "expiry_spares_young",
+        "Check Expiration leaves a copy with now - timestamp <= threshold unchanged",
+        "one symbolic copy in a schedule of two",
+        "Algorithm 2 line 3: only receipts older than the threshold expire",
+    ),
+    _clause(
+        "expired_copy_kept",
+        "a copy robot h has just expired (retiring news of timestamp t) is still that expired "
+        "receipt after an exchange with a robot whose copy is stamped <= t",
+        _TRIO + ", h = 0, 1",
+        "Section III-C: expired information is replaced only by strictly newer news",
+    ),
+    _clause(
+        "heartbeat_news_spreads",
+        "a heartbeat stamps the owner's receipt with now and its distance, and in the exchange "
+        "that follows both robots take that receipt (or the owner's yield of a beaten claim), "
+        "whether the owner starts the exchange or not",
+        _PAIR,
+        "The task receipt's 'Timestamp: current global timestamp' (docs/semantics.md section 7)",
+    ),
+    _clause(
+        "dead_is_final",
+        "a robot drained to energy 0 (or already dead) is DEAD, stamped now, and not alive; "
+        "Act leaves its receipt and energy as they are; the next Drain keeps it DEAD",
+        "one robot's symbolic state (energy, carrying, alive, schedule)",
+        "DEAD handling (docs/semantics.md section 6): energy <= 0 is DEAD for good",
+    ),
+    _clause(
+        "dead_receipt_spreads",
+        "an exchange started by a dead robot changes nothing; after one a live robot starts "
+        "with a dead robot, both hold the dead robot's DEAD receipt",
+        _PAIR,
+        "DEAD handling (docs/semantics.md section 6): a DEAD robot starts no merges, the others "
+        "still merge with it",
+    ),
+    _clause(
+        "charger_least_used",
+        "an IDLE robot below the low energy mark goes to the charger with the fewest "
+        "GO_TO_RECHARGE / RECHARGING / WAIT_FOR_RECHARGING receipts in its schedule, the lower "
+        "index on ties",
+        "three robots' symbolic schedules, two chargers",
+        "Charger rules (docs/semantics.md section 9): the least-used charger of the robot's "
+        "own schedule",
+    ),
 )
 
 CATALOG: dict[str, Property] = {
@@ -192,13 +339,18 @@ CATALOG: dict[str, Property] = {
             "none",
             "Witness: energy management is exercised.",
         ),
+        *_CLAUSE_PROPERTIES,
     )
 }
 
 ALGEBRA = tuple(p.name for p in CATALOG.values() if p.algebra)
 WITNESSES = tuple(p.name for p in CATALOG.values() if p.kind == "sometimes")
+#: The clause lemmas, decided by :func:`mrtm.properties.clauses.clause_results`.
+CLAUSES = tuple(p.name for p in CATALOG.values() if p.clause)
 #: Properties evaluated by the run monitors.
-RUN_PROPERTIES = tuple(p.name for p in CATALOG.values() if not p.algebra and p.kind != "sometimes")
+RUN_PROPERTIES = tuple(
+    p.name for p in CATALOG.values() if not p.algebra and not p.clause and p.kind != "sometimes"
+)
 
 
 def get_property(name: str) -> Property:

@@ -38,15 +38,19 @@ from mrtm.model import (
 )
 
 from . import z3bmc, z3checks
-from .catalog import ALGEBRA, CATALOG, WITNESSES, get_property
-from .explore import Found, bfs
+from .catalog import ALGEBRA, CATALOG, CLAUSES, WITNESSES, get_property
+from .clauses import clause_results
+from .explore import Found, Graph, abstract_key, bfs, find_lasso, waiting
 from .hyp import search as hyp_search
 from .iteration import IterationModel, Scenario, distance_table
+from .iteration import flatten as _flatten
 from .monitors import Monitor, Observations, consistency_bound, deadlock_bound, run_monitor
 
 VerdictName = Literal["holds", "violated", "unknown", "vacuous"]
 
-DEFAULT_BUDGET = 45.0
+#: The wall-clock cap of a check, in seconds: generous, since it may only leave
+#: verdicts undecided (the verdicts rest on count budgets).
+DEFAULT_BUDGET = 300.0
 
 
 # ------------------------------------------------------------------------ data
@@ -68,6 +72,7 @@ class Counterexample:
     note: str = ""
     algebra: dict[str, Any] | None = None  # operands of a merge-algebra counterexample
     threshold: int | None = None  # the deadlock monitor's threshold when expiry is off
+    loop: int | None = None  # a lasso: actions[loop:] repeat forever
 
 
 @dataclass
@@ -89,6 +94,10 @@ class Report:
     settings: str
     verdicts: list[Verdict]
     seconds: float = 0.0
+    #: Every explicit search of the check: scenario, states, transitions, depth,
+    #: exhausted, seconds (pinned in the manifest for whole-catalog checks).
+    explored: list[dict[str, Any]] = field(default_factory=list)
+    whole_catalog: bool = False
 
     def verdict(self, name: str) -> Verdict:
         for v in self.verdicts:
@@ -140,6 +149,27 @@ def expected_verdicts(key: str, properties: Sequence[str]) -> dict[str, str]:
     return {p: table.get(p, "holds") for p in properties}
 
 
+def pinned_states(key: str) -> dict[str, int]:
+    """The distinct-state counts the manifest pins for ``key`` (scenario -> states)."""
+    text = resources.files("mrtm.properties").joinpath("manifest.json").read_text()
+    table: dict[str, dict[str, int]] = json.loads(text).get("states", {})
+    return dict(table.get(key, {}))
+
+
+def state_drift(report: Report) -> list[tuple[str, int, int]]:
+    """``(scenario, pinned, explored)`` for every search whose distinct-state count
+    differs from the manifest's (whole-catalog checks of pinned keys only: a check of
+    some properties stops its searches once they are decided)."""
+    if not report.whole_catalog:
+        return []
+    pinned = pinned_states(report.manifest_key)
+    return [
+        (e["scenario"], pinned[e["scenario"]], e["states"])
+        for e in report.explored
+        if e["scenario"] in pinned and pinned[e["scenario"]] != e["states"]
+    ]
+
+
 def mismatches(report: Report) -> list[tuple[str, str, str]]:
     """``(property, expected, got)`` for every verdict differing from the manifest."""
     exp = expected_verdicts(report.manifest_key, [v.property for v in report.verdicts])
@@ -156,11 +186,44 @@ def mismatches(report: Report) -> list[tuple[str, str, str]]:
 #: Expiration thresholds of the searches: small, so that expiry is reachable.
 PAIR_THRESHOLD, ENERGY_THRESHOLD, TRIO_THRESHOLD, HYP_THRESHOLD = 1, 2, 3, 3
 
+#: Count budgets of the explicit searches: the same states in the same order on
+#: every machine.  ``max_depth=None``: explored until exhausted.
+MAX_STATES = 200_000
 
-def scenarios(expiration: Any = "default") -> list[tuple[Scenario, int, float, int]]:
-    """The explicit-search scenarios: (scenario, max depth, share of the BFS budget,
-    threshold of the deadlock bound).  With ``expiration=None`` expiry is off but the
-    deadlock bound keeps the scenario's default threshold."""
+
+@dataclass(frozen=True)
+class Search:
+    """One explicit search of ``check``: a scenario and its count budget."""
+
+    scenario: Scenario
+    max_depth: int | None
+    threshold: int  # of the deadlock bound
+    exhaustive: bool  # under the exact abstraction (explore.abstract_key), to exhaustion
+
+    @property
+    def horizon(self) -> int:
+        """The largest threshold the rules and monitors compare ages with."""
+        return max(self.threshold, self.scenario.params.expiration or 0)
+
+    def abstraction(self) -> Any:
+        """The exact time abstraction of this scenario (:func:`explore.abstract_key`)."""
+        n = self.scenario.params.n_robots
+        return abstract_key(
+            self.horizon, deadlock_bound(self.threshold) + 1, consistency_bound(n - 1)
+        )
+
+    def key(self) -> Any:
+        return self.abstraction() if self.exhaustive else _plain_key
+
+
+def scenarios(expiration: Any = "default") -> list[Search]:
+    """The explicit searches.  With ``expiration=None`` expiry is off but the deadlock
+    bound keeps the scenario's default threshold.
+
+    ``pair`` is explored to exhaustion: its energy is constant (no drain), so its
+    space is finite under the exact time abstraction; ``pair-energy`` (robots that
+    recharge) and ``trio`` are explored to a fixed depth.
+    """
 
     def exp(default: int) -> int | None:
         return default if expiration == "default" else expiration
@@ -168,7 +231,10 @@ def scenarios(expiration: Any = "default") -> list[tuple[Scenario, int, float, i
     def thr(default: int) -> int:
         return default if expiration in ("default", None) else int(expiration)
 
-    pair = Params(n_robots=2, n_treasures=1, n_chargers=1, expiration=exp(PAIR_THRESHOLD))
+    pair = Params(
+        n_robots=2, n_treasures=1, n_chargers=1, expiration=exp(PAIR_THRESHOLD),
+        alpha=0.0, gamma=0.0,
+    )  # fmt: skip
     energy = Params(
         n_robots=2,
         n_treasures=1,
@@ -181,25 +247,30 @@ def scenarios(expiration: Any = "default") -> list[tuple[Scenario, int, float, i
     trio = Params(n_robots=3, n_treasures=1, n_chargers=1, expiration=exp(TRIO_THRESHOLD))
     ties2 = distance_table(2, [[1.0], [1.0]])
     return [
-        (
-            Scenario("pair", pair, ties2, doc="2 robots, 1 treasure, equal distances"),
-            6,
-            0.3,
+        Search(
+            Scenario("pair", pair, ties2, doc="2 robots, 1 treasure, equal distances, no drain"),
+            None,
             thr(PAIR_THRESHOLD),
+            True,
         ),
-        (
+        Search(
             Scenario("pair-energy", energy, ties2, max_silent=0, doc="2 robots that recharge"),
             7,
-            0.25,
             thr(ENERGY_THRESHOLD),
+            False,
         ),
-        (
+        Search(
             Scenario("trio", trio, distance_table(3, [[1.0], [0.5], [1.0]]), doc="3 robots"),
             3,
-            0.45,
             thr(TRIO_THRESHOLD),
+            False,
         ),
     ]
+
+
+def _plain_key(state: State, ghost: Any) -> Any:
+    # absolute timestamps: finite only by the depth bound
+    return (State(state.robots, state.clock, ()), ghost)
 
 
 def hypothesis_params(expiration: Any = "default") -> tuple[Params, int]:
@@ -234,7 +305,10 @@ def check(
     target :
         A built-in profile name, ``"module:attr"`` naming a Profile or MergeRule, or one.
     budget :
-        Seconds for the whole check (z3 queries have their own 5 s timeout each).
+        A wall-clock cap in seconds.  The verdicts rest on count budgets only (search
+        depths and distinct states, Hypothesis examples, z3 BMC depths, z3 resource
+        limits), so they are the same on every machine; a search the cap stops
+        leaves the properties it could still have decided ``unknown``.
     settings :
         Hypothesis settings profile: ``dev``, ``ci`` (derandomized) or ``thorough``.
     expiration :
@@ -252,7 +326,8 @@ def check(
     deadline = t_start + budget
     verdicts: dict[str, Verdict] = {}
 
-    # ---- z3 on the rules
+    # ---- z3 on the rules: the clause lemmas, then the algebra and double-pick queries
+    clause_res = clause_results(profile, [p for p in names if p in CLAUSES], expiration=expiration)
     algebra_results: dict[str, list[z3checks.Z3Result]] = {}
     for law in [p for p in names if p in ALGEBRA]:
         algebra_results[law] = [z3checks.algebra(profile.merge, law, n) for n in (1, 2, 3)]
@@ -273,11 +348,10 @@ def check(
     bmc_props = [p for p in names if p in z3bmc.BMC_PROPERTIES]
     bmc_job = None
     if bmc_props:
-        bmc_seconds = deadline - time.perf_counter() - 0.5
-        bmc_job = z3bmc.BmcJob(profile, bmc_props, expiration, bmc_seconds)
+        bmc_job = z3bmc.BmcJob(profile, bmc_props, expiration, deadline - time.perf_counter())
 
     # ---- explicit searches
-    run_props = [p for p in names if p not in ALGEBRA and p not in WITNESSES]
+    run_props = [p for p in names if p not in ALGEBRA and p not in WITNESSES and p not in CLAUSES]
     reach = [law for law, rs in algebra_results.items() if any(r.operands for r in rs)]
     searched = run_props + reach
     # witnesses asked for on their own are looked for by the BFS alone
@@ -285,31 +359,54 @@ def check(
     found: dict[str, Hit] = {}
     obs = Observations()
     notes: list[str] = []
-    depths: list[int] = []
-    states: list[int] = []
+    explored: list[dict[str, Any]] = []
+    capped: list[str] = []  # the searches the wall-clock cap stopped
     t_search = time.perf_counter()
-    search_budget = max(0.0, deadline - t_search)
-    bfs_budget = 0.6 * search_budget
-    for sc, depth, share, threshold in scenarios(expiration):
+    for search in scenarios(expiration):
+        sc, threshold = search.scenario, search.threshold
         if not searched and all(obs.witnesses.get(w) for w in wanted):
             break
         im = IterationModel.of(profile, sc)
         mon = Monitor(im.model, run_props, reach, threshold=threshold)
-        local_deadline = min(deadline, time.perf_counter() + share * bfs_budget)
 
         def done(f: dict[str, Found], mon: Monitor = mon) -> bool:
             if searched:
                 return all(p in f or p in found for p in searched)
             return all(obs.witnesses.get(w) or mon.obs.witnesses.get(w) for w in wanted)
 
-        res = bfs(im, mon, depth, local_deadline, stop_when=done)
-        obs.merge(res.obs)
-        depths.append(res.depth)
-        states.append(res.states)
-        notes.append(
-            f"BFS {sc.name} (n={sc.params.n_robots}): depth {res.depth}"
-            f"{' (exhausted)' if res.exhausted else ''}, {res.states} states"
+        graph = Graph() if search.exhaustive else None
+        res = bfs(
+            im,
+            mon,
+            search.max_depth,
+            deadline,
+            MAX_STATES,
+            key=search.key(),
+            # an exhaustive search runs to the end: its state count is pinned, and a
+            # lasso needs the whole graph
+            stop_when=None if search.exhaustive else done,
+            graph=graph,
         )
+        if graph is not None and res.exhausted and "no_permanent_deadlock" in run_props:
+            lasso = _deadlock_lasso(im, graph, run_props, reach, threshold)
+            if lasso is not None:  # a lasso is the proof of "permanent": it wins
+                how = f"lasso in the exhausted {sc.name} space ({lasso.depth} iterations)"
+                found["no_permanent_deadlock"] = (lasso, sc.params, how, threshold)
+        obs.merge(res.obs)
+        explored.append(
+            {
+                "scenario": sc.name,
+                "states": res.states,
+                "transitions": res.transitions,
+                "depth": res.depth,
+                "exhausted": res.exhausted,
+                "seconds": round(res.seconds, 3),
+            }
+        )
+        if res.capped:
+            capped.append(f"BFS {sc.name}")
+        how = "exhausted" if res.exhausted else f"to depth {res.depth}"
+        notes.append(f"BFS {sc.name} (n={sc.params.n_robots}): {how}, {res.states} states")
         for name, f in res.found.items():
             _keep_shortest(found, name, f, sc.params, f"BFS {sc.name}, depth {f.depth}", threshold)
     todo = [p for p in searched if p not in found]
@@ -333,23 +430,30 @@ def check(
     )
     for name, f in hres.found.items():
         _keep_shortest(found, name, f, hp, f"Hypothesis {settings}, shrunk", hthr)
+    if hres.exhausted_budget:
+        capped.append("Hypothesis")
     bmc_results = bmc_job.result() if bmc_job is not None else []
+    if any(r.capped for r in bmc_results):
+        capped.append("z3 BMC")
     for name, f, bp, how in z3bmc.hits(bmc_results):
         thr = z3bmc.BMC_THRESHOLD if bp.expiration is None else bp.expiration
         _keep_shortest(found, name, f, bp, how, thr)
     search_text = "; ".join(notes)
     short_search = (
-        f"no counterexample: BFS depth {'/'.join(str(d) for d in depths)} "
-        f"({sum(states)} states), Hypothesis {hres.examples} schedules"
+        "no counterexample: BFS "
+        + "/".join("exhausted" if e["exhausted"] else f"depth {e['depth']}" for e in explored)
+        + f" ({sum(e['states'] for e in explored)} states), Hypothesis {hres.examples} schedules"
     )
-    out_of_budget = hres.exhausted_budget
+
     search_seconds = time.perf_counter() - t_search
 
     # ---- verdicts
     for name in names:
         t0 = time.perf_counter()
         prop = get_property(name)
-        if prop.algebra:
+        if name in clause_res:
+            v = _clause_verdict(name, clause_res[name], label)
+        elif prop.algebra:
             v = _algebra_verdict(name, algebra_results[name], found.get(name), profile, label)
         elif prop.kind == "sometimes":
             v = _witness_verdict(name, obs, fire_lemma, search_text, expiration is None)
@@ -360,7 +464,7 @@ def check(
                 obs,
                 fire_lemma,
                 search_text,
-                out_of_budget,
+                capped,
                 profile,
                 label,
                 short_search,
@@ -373,7 +477,9 @@ def check(
             if name == "no_permanent_deadlock":
                 v.data["bound"] = (
                     "threshold + 2 iterations: "
-                    + ", ".join(f"{sc.name}: {deadlock_bound(t)}" for sc, _, _, t in scenarios())
+                    + ", ".join(
+                        f"{x.scenario.name}: {deadlock_bound(x.threshold)}" for x in scenarios()
+                    )
                     + f", hypothesis: {deadlock_bound(hthr)}"
                 )
                 v.details += "; bound checked: " + v.data["bound"]
@@ -390,6 +496,10 @@ def check(
                     f"n=3: {consistency_bound(1)} or {consistency_bound(2)} iterations)"
                     f"; longest stable window seen {obs.max_window}"
                 )
+        if name not in clause_res and not (
+            prop.algebra and not v.data.get("reachable", prop.name in reach)
+        ):
+            v.data["explored"] = explored  # the explicit searches this verdict rests on
         v.seconds += time.perf_counter() - t0
         verdicts[name] = v
     report = Report(
@@ -398,6 +508,8 @@ def check(
         budget,
         settings,
         [verdicts[n] for n in names],
+        explored=explored,
+        whole_catalog=properties is None or set(names) >= set(CATALOG),
     )
     report.seconds = time.perf_counter() - t_start
     return report
@@ -406,10 +518,36 @@ def check(
 Hit = tuple[Found, Params, str, int]
 
 
+def _deadlock_lasso(
+    im: IterationModel, graph: Graph, run_props: list[str], reach: list[str], threshold: int
+) -> Found | None:
+    """A run on which some robot waits forever under the deadlock condition (a cycle of
+    the exhausted graph on which its wait never resets), unrolled until the bounded
+    monitor sees it too, so that the trace replays as a violation."""
+    n = im.model.params.n_robots
+    for i in range(n):
+        lasso = find_lasso(graph, lambda k, i=i: waiting(k, i))
+        if lasso is None:
+            continue
+        for repeat in range(1, deadlock_bound(threshold) + 3):
+            actions = _flatten(im, lasso.initial, [*lasso.prefix, *lasso.cycle * repeat])
+            mon = Monitor(im.model, ["no_permanent_deadlock"], [], threshold=threshold)
+            first = run_monitor(mon, lasso.initial, actions).get("no_permanent_deadlock")
+            if first is not None:
+                loop = len(_flatten(im, lasso.initial, [*lasso.prefix, *lasso.cycle * (repeat - 1)]))
+                depth = len(lasso.prefix) + repeat * len(lasso.cycle)
+                return Found(
+                    "no_permanent_deadlock", lasso.initial, tuple(actions), first, depth, loop
+                )
+    return None
+
+
 def _keep_shortest(
     found: dict[str, Hit], name: str, f: Found, params: Params, how: str, threshold: int
 ) -> None:
     old = found.get(name)
+    if old is not None and old[0].loop is not None and f.loop is None:
+        return  # a lasso (a proof of "forever") is kept over a bounded-window run
     if old is None or f.step < old[0].step:
         found[name] = (f, params, how, threshold)
 
@@ -427,11 +565,12 @@ def _counterexample(name: str, entry: Hit, profile: Profile, label: str) -> Coun
         label,
         params,
         f.initial,
-        list(f.actions[: f.step + 1]),
+        list(f.actions if f.loop is not None else f.actions[: f.step + 1]),
         f.step,
-        digests[: f.step + 1],
+        digests if f.loop is not None else digests[: f.step + 1],
         how,
         threshold=threshold,
+        loop=f.loop,
     )
 
 
@@ -455,9 +594,9 @@ def _algebra_verdict(
                 "proved on symbolic schedules (wf_receipt domain)",
                 data={"z3_seconds": timings},
             )
-        # a timeout, a query beyond z3 (status unknown), or a model that did not replay
+        # a resource limit, a query beyond z3 (status unknown), or a model that did not replay
         why = "; ".join(
-            f"{r.query}: {r.note or 'no answer (timeout or beyond z3)'}"
+            f"{r.query}: {r.note or 'no answer (resource limit reached or beyond z3)'}"
             for r in results
             if r.status != "proved"
         )
@@ -518,6 +657,32 @@ def _algebra_verdict(
     )
 
 
+def _clause_verdict(name: str, r: Any, label: str) -> Verdict:
+    """The verdict of a clause lemma (:mod:`mrtm.properties.clauses`), its replay as
+    the counterexample (a run of the model that shows the clause broken)."""
+    ce = None
+    if r.verdict == "violated" and r.replay is not None and r.replay.actions:
+        rp = r.replay
+        ce = Counterexample(
+            name,
+            label,
+            rp.params,
+            rp.initial,
+            list(rp.actions),
+            len(rp.actions) - 1,
+            [state_digest(s) for s in rp.states[1:]],
+            f"z3 clause lemma ({r.scenario})" if r.scenario else "z3 clause lemma",
+            note=r.detail,
+        )
+    method = {
+        "holds": "z3: proved",
+        "vacuous": "z3: proved, premise never met",
+        "violated": "z3 clause lemma, replayed in the model",
+        "unknown": "z3: no answer within the resource limit",
+    }[r.verdict]
+    return Verdict(name, r.verdict, method, r.seconds, r.detail, ce)  # type: ignore[arg-type]
+
+
 def _synthetic_state(scheds: list[Schedule], now: int) -> State:
     from mrtm.model import RobotState
 
@@ -572,7 +737,7 @@ def _run_verdict(
     obs: Observations,
     fire_lemma: z3checks.Z3Result,
     search_text: str,
-    out_of_budget: bool,
+    capped: Sequence[str],
     profile: Profile,
     label: str,
     short_search: str = "",
@@ -587,6 +752,15 @@ def _run_verdict(
             0.0,
             f"counterexample of {len(ce.actions)} steps, violated at step {ce.step}",
             ce,
+        )
+    if capped:  # a search the clock stopped might still have found a counterexample
+        return Verdict(
+            name,
+            "unknown",
+            "the time cap was reached",
+            0.0,
+            f"stopped by the wall-clock cap before their count budgets: {', '.join(capped)} "
+            f"(a larger --budget decides it); {search_text}",
         )
     missing = [w for w in prop.witnesses if not obs.witnesses.get(w)]
     if prop.kind == "eventually" and not obs.antecedents.get(name):
@@ -609,8 +783,7 @@ def _run_verdict(
         0.0,
         search_text
         + "; witnesses fired: "
-        + ", ".join(f"{w} x{obs.witnesses.get(w, 0)}" for w in prop.witnesses)
-        + ("; Hypothesis stopped at the budget" if out_of_budget else ""),
+        + ", ".join(f"{w} x{obs.witnesses.get(w, 0)}" for w in prop.witnesses),
     )
 
 
@@ -664,5 +837,7 @@ __all__ = [
     "mismatches",
     "replay_violation",
     "report_to_dict",
+    "pinned_states",
     "resolve_target",
+    "state_drift",
 ]

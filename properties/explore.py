@@ -6,6 +6,16 @@ state)`` pairs, as :class:`~mrtm.properties.iteration.IterationModel` has), the
 monitors see every small step and a counterexample is a list of the model's
 small-step actions.  Breadth first, so the first counterexample found for a
 property is a shortest one (in the model's steps).
+
+The budgets are counts (depth, distinct states), so a search visits the same states
+in the same order on every machine; the wall-clock ``deadline`` is a cap that can
+only stop a search early, and a stopped search says so (``capped``): whoever reads
+its result must then leave undecided what it did not finish.
+
+With :func:`abstract_key` the visited set is finite: timestamps are kept as ages
+relative to the clock, and ages the rules cannot tell apart are merged, so that a
+search can *exhaust* a scenario (no new state at some depth: every reachable state
+was seen).
 """
 
 from __future__ import annotations
@@ -15,7 +25,7 @@ from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from mrtm.model import Action, State
+from mrtm.model import NO_TIME, Action, State
 
 from .monitors import Ghost, Monitor, Observations
 
@@ -37,6 +47,7 @@ class Found:
     actions: tuple[Action, ...]
     step: int
     depth: int  # in the searched model's steps (iterations)
+    loop: int | None = None  # a lasso: actions[loop:] repeat forever
 
 
 @dataclass
@@ -44,7 +55,9 @@ class SearchResult:
     found: dict[str, Found] = field(default_factory=dict)
     depth: int = 0  # every path of this many steps was explored
     states: int = 0
+    transitions: int = 0  # (state, environment choice) pairs expanded
     exhausted: bool = False  # no new state at the last level: the space is covered
+    capped: bool = False  # the wall-clock cap stopped the search before its budget
     seconds: float = 0.0
     obs: Observations = field(default_factory=Observations)
 
@@ -62,16 +75,85 @@ def _key(state: State, ghost: Ghost) -> Hashable:
     return (State(state.robots, state.clock, ()), ghost)
 
 
+def abstract_key(threshold: int, wait_cap: int, window_cap: int) -> Callable[[State, Ghost], Hashable]:
+    """A key under which states the rules and monitors cannot tell apart coincide.
+
+    Timestamps become ages ``clock - ts``; ages above ``threshold + 1`` are replaced
+    by ``threshold + 2 + rank`` among the distinct ages above it, so their order (and
+    equalities) is kept but not their distance.  This is exact for rules that read
+    time only by comparing timestamps with one another and ages with the threshold
+    (every built-in rule: ``tests/test_exhaustive.py`` checks, on every reachable
+    state, that the successors' keys do not depend on which member of a key's class
+    is stepped).  The monitors' counters are capped where their tests saturate
+    (``wait_cap``: the deadlock bound + 1; ``window_cap``: the largest consistency
+    bound).  The clock and the links (rewritten every iteration) are dropped.
+    """
+    cap = threshold + 1
+
+    def key(state: State, ghost: Ghost) -> Hashable:
+        clock = state.clock
+        ages = {clock - r.timestamp for rs in state.robots for r in rs.schedule}
+        ages.update(clock - ts for _, _, ts in ghost.retired)
+        ages.discard(clock - NO_TIME)
+        old = sorted(a for a in ages if a > cap)
+        code = {a: cap + 1 + k for k, a in enumerate(old)}
+
+        def age(ts: int) -> int:
+            if ts == NO_TIME:  # an absolute time rules write: keep it apart, its age capped
+                return -1 - min(clock - NO_TIME, cap + 1)
+            a = clock - ts
+            return a if a <= cap else code[a]
+
+        robots = tuple(
+            (
+                tuple(
+                    (r.task, r.location, r.prev_location, age(r.timestamp), r.priority, r.distance)
+                    for r in rs.schedule
+                ),
+                rs.energy,
+                rs.carrying,
+                rs.alive,
+                rs.arrived,
+                rs.silent,
+            )
+            for rs in state.robots
+        )
+        g = (
+            tuple((h, o, age(ts)) for h, o, ts in ghost.retired),
+            tuple(min(w, wait_cap) for w in ghost.idle_wait),
+            ghost.busy,
+            min(ghost.window, window_cap),
+            ghost.window_links,
+            ghost.task_changed,
+            ghost.unstable,
+            ghost.working,
+        )
+        return robots, g
+
+    return key
+
+
+def waiting(key: Hashable, robot: int) -> bool:
+    """Under :func:`abstract_key`: has ``robot`` waited, IDLE under the deadlock
+    condition, through the iteration that ended in this state?"""
+    return bool(key[1][1][robot] >= 1)  # type: ignore[index]
+
+
 def bfs(
     model: Any,
     monitor: Monitor,
-    max_depth: int,
+    max_depth: int | None,
     deadline: float,
     max_states: int = 200_000,
     key: Callable[[State, Ghost], Hashable] = _key,
     stop_when: Callable[[dict[str, Found]], bool] | None = None,
+    graph: Graph | None = None,
 ) -> SearchResult:
-    """Explore every path of up to ``max_depth`` steps (or until the deadline)."""
+    """Explore every path of up to ``max_depth`` steps (``None``: until exhausted), at
+    most ``max_states`` distinct states; ``deadline`` (``time.perf_counter()``) caps it.
+
+    ``graph``, if given, receives the explored transition graph (for :func:`find_lasso`).
+    """
     t0 = time.perf_counter()
     res = SearchResult(obs=monitor.obs)
     parents: dict[Hashable, tuple[Hashable | None, Any, State]] = {}
@@ -93,14 +175,20 @@ def bfs(
             envs.append(env)
             k = parent
 
-    out_of_time = False
-    for depth in range(1, max_depth + 1):
+    stopped = False
+    depth = 0
+    while max_depth is None or depth < max_depth:
+        depth += 1
         nxt: list[tuple[State, Ghost, Hashable]] = []
         for s, g, k in frontier:
-            if time.perf_counter() > deadline or len(parents) > max_states:
-                out_of_time = True
+            if len(parents) > max_states:
+                stopped = True
+                break
+            if time.perf_counter() > deadline:
+                stopped = res.capped = True
                 break
             for env in model.actions(s):
+                res.transitions += 1
                 g2 = g
                 state = s
                 viol: list[tuple[str, int]] = []
@@ -117,13 +205,15 @@ def bfs(
                     offset = len(actions) - len(subs)
                     res.found[name] = Found(name, init, tuple(actions), offset + idx, depth)
                 k2 = key(state, g2)
+                if graph is not None:
+                    graph.record(k, env, k2, parents)
                 if k2 not in parents:
                     parents[k2] = (k, env, state)
                     nxt.append((state, g2, k2))
             if stop_when is not None and stop_when(res.found):
-                out_of_time = True
+                stopped = True
                 break
-        if out_of_time:
+        if stopped:
             break
         res.depth = depth
         frontier = nxt
@@ -132,7 +222,87 @@ def bfs(
             break
     res.states = len(parents)
     res.seconds = time.perf_counter() - t0
+    if graph is not None:
+        graph.parents = parents
     return res
+
+
+@dataclass
+class Graph:
+    """The transition graph of a search (keys, environment choices), for liveness."""
+
+    edges: dict[Hashable, list[tuple[Any, Hashable]]] = field(default_factory=dict)
+    parents: dict[Hashable, tuple[Hashable | None, Any, State]] = field(default_factory=dict)
+
+    def record(self, k: Hashable, env: Any, k2: Hashable, parents: dict[Hashable, Any]) -> None:
+        self.edges.setdefault(k, []).append((env, k2))
+
+
+@dataclass(frozen=True)
+class Lasso:
+    """An infinite run: ``prefix`` environment choices from the initial state, then
+    ``cycle`` repeated forever (the state after the cycle has the key of the state
+    before it)."""
+
+    initial: State
+    prefix: tuple[Any, ...]
+    cycle: tuple[Any, ...]
+
+
+def find_lasso(graph: Graph, holds: Callable[[Hashable], bool]) -> Lasso | None:
+    """A reachable cycle all of whose states satisfy ``holds`` (an SCC of the explored
+    graph restricted to them), with the shortest prefix to it; ``None`` if there is none.
+
+    Only meaningful on an exhausted search: otherwise a cycle may run through states
+    the search did not expand.
+    """
+    import networkx as nx
+
+    order = {k: n for n, k in enumerate(graph.parents)}  # discovery order: deterministic
+    sub = nx.DiGraph()
+    for k, outs in graph.edges.items():
+        if holds(k):
+            for _env, k2 in outs:
+                if holds(k2):
+                    sub.add_edge(k, k2)
+    best: Hashable | None = None
+    for comp in nx.strongly_connected_components(sub):
+        entry = min(comp, key=order.__getitem__)
+        if len(comp) == 1 and not sub.has_edge(entry, entry):
+            continue
+        if best is None or order[entry] < order[best]:
+            best, members = entry, comp
+    if best is None:
+        return None
+    # the cycle: breadth first inside the component, from the entry back to it
+    back: dict[Hashable, tuple[Hashable, Any]] = {}
+    frontier, cycle = [best], None
+    while frontier and cycle is None:
+        nxt = []
+        for k in frontier:
+            for env, k2 in graph.edges.get(k, []):
+                if k2 == best:
+                    cycle = [env]
+                    while k != best:
+                        k, e = back[k]
+                        cycle.append(e)
+                    cycle.reverse()
+                    break
+                if k2 in members and k2 not in back:
+                    back[k2] = (k, env)
+                    nxt.append(k2)
+            if cycle is not None:
+                break
+        frontier = nxt
+    assert cycle is not None  # best lies on a cycle of its component
+    prefix = []
+    k = best
+    while True:
+        parent, env, s = graph.parents[k]
+        if parent is None:
+            return Lasso(s, tuple(reversed(prefix)), tuple(cycle))
+        prefix.append(env)
+        k = parent
 
 
 def _flatten(model: Any, initial: State, envs: Sequence[Any]) -> list[Action]:

@@ -8,11 +8,19 @@ every property survives shows a clause the catalog does not constrain.
 
 The mutants are not copies of ``sound``'s code.  ``sound``'s two rules are written
 here once more as compositions of small clauses (:func:`expiry_rule`,
-:func:`merge_rule`; with the default clauses they *are* ``sound``:
-``tests/test_mutants.py`` proves them equal to :data:`mrtm.model.rules` ``sound`` with
-z3), and each mutant swaps one clause.  Everything is written against
-:class:`~mrtm.model.Ops`, so z3, the explicit checkers and the compiled engine run
-the mutants like any other rule.
+:func:`merge_rule`; with the default clauses they *are* ``sound``'s rules, which
+``tests/test_mutants.py`` proves with z3), and each mutant swaps one clause.
+Everything is written against :class:`~mrtm.model.Ops`, so z3, the explicit
+checkers and the compiled engine run the mutants like any other rule.
+
+Two notes.  A robot never expiring its own receipt is not a clause of the rules
+(:func:`mrtm.model.machine.expire_schedule` skips the holder's entry), so the slip
+"the own receipt expires" is not expressible as a rule; ``own_joined`` and
+``own_from_peer`` are the rule-level slips that let a peer's (possibly expired) copy
+replace a participant's own receipt.  ``expire_any_priority`` is an *equivalent*
+mutant on the well-formed receipts (an expired receipt re-expires into itself): it
+differs from ``sound`` only on a priority-0 receipt that is not IDLE, which no run
+reaches, so no property can kill it.
 
 >>> get_mutant("closest_farther_keeps").merge.doc
 'closest-robot rule: the farther claimant keeps the treasure (distance comparison reversed).'
@@ -511,6 +519,17 @@ loser_old_timestamp = _merge_mutant(
     part="closest",
     loser=_loser_old_timestamp,
 )
+
+
+#: Mutants no property can kill, and why: they differ from ``sound`` only where the
+#: protocol leaves the choice open or on inputs no run reaches.  The kill rate is
+#: measured over the others.
+EQUIVALENT: dict[str, str] = {
+    "expire_any_priority": "differs only on a priority-0 receipt that is not IDLE, which "
+    "no run reaches (an expired receipt re-expires into itself)",
+    "closest_ties_higher_id": "the paper leaves equal-distance ties open; sound gives "
+    "them to the lower id, this mutant to the higher one: both satisfy distance_tie",
+}
 
 
 def get_mutant(name: str) -> Profile:

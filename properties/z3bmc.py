@@ -463,6 +463,7 @@ class BmcResult:
     unknown: dict[str, str] = field(default_factory=dict)
     seconds: float = 0.0
     depth_seconds: list[float] = field(default_factory=list)  # cumulative, per depth
+    capped: bool = False  # the wall-clock cap stopped the run before its depth
     error: str = ""  # the rule could not run on z3 terms, or the job failed
     finished: bool = False  # the run is over (depth cap, all decided, or no answer)
 
@@ -579,8 +580,9 @@ class BmcRun:
     unsat makes them all hold up to ``t`` (the negation is kept as a lemma); sat asks
     each one, and a satisfying model is a shortest counterexample (decoded and replayed
     with ``Model.step``).  The witnesses are asked the same way, up to
-    ``witness_depth`` steps.  A query without an answer (``deadline`` or
-    ``timeout_ms``) leaves its property ``unknown`` and ends the run.
+    ``witness_depth`` steps.  A query without an answer (its ``rlimit``, a count of
+    z3's own resource units and so the same on every machine, ran out; or the
+    wall-clock ``deadline`` passed) leaves its property ``unknown`` and ends the run.
     """
 
     def __init__(
@@ -591,7 +593,7 @@ class BmcRun:
         properties: Sequence[str] = BMC_PROPERTIES,
         witnesses: Sequence[str] = BMC_WITNESSES,
         params: Params | None = None,
-        timeout_ms: int = 30_000,
+        rlimit: int | None = None,
         witness_depth: int = 6,
     ) -> None:
         for p in properties:
@@ -602,7 +604,7 @@ class BmcRun:
         self.unrolling = Unrolling(self.model, properties)
         self.result = BmcResult(profile.name, n, params, tuple(properties))
         self.max_depth = depth
-        self.timeout_ms = timeout_ms
+        self.rlimit = RLIMIT if rlimit is None else rlimit
         self.witness_depth = witness_depth
         self.open_props = list(properties)
         self.open_wits = list(witnesses)
@@ -642,7 +644,7 @@ class BmcRun:
                     ok = replay_check(self.model, u.initial, actions, p)
                     res.found[p] = BmcTrace(p, u.initial, actions, t - 1, ok)
                 elif is_prop:
-                    res.unknown[p] = f"{_why(deadline)} at depth {t}"
+                    res.unknown[p] = f"{_why(deadline, self.rlimit)} at depth {t}"
                     complete = False
             if not is_prop and t >= self.witness_depth:
                 todo.clear()
@@ -653,16 +655,8 @@ class BmcRun:
         self.done = res.finished = not complete
         return complete
 
-    def next_cost(self) -> float:
-        """A guess of the next depth's seconds: the cost grows about geometrically."""
-        d = self.result.depth_seconds
-        if len(d) < 2:
-            return d[0] if d else 0.0
-        last, before = d[-1] - d[-2], (d[-2] - d[-3]) if len(d) > 2 else d[0]
-        return last * max(1.0, last / max(before, 1e-3))
-
     def _ask(self, goal: Any, deadline: float | None) -> tuple[Any, z3.ModelRef | None]:
-        return _solve(self.unrolling.assertions, goal, deadline, self.timeout_ms)
+        return _solve(self.unrolling.assertions, goal, deadline, self.rlimit)
 
 
 def bmc(
@@ -673,11 +667,11 @@ def bmc(
     witnesses: Sequence[str] = BMC_WITNESSES,
     params: Params | None = None,
     deadline: float | None = None,
-    timeout_ms: int = 30_000,
+    rlimit: int | None = None,
 ) -> BmcResult:
     """Check ``properties`` on every run of up to ``depth`` small steps from the initial
     state of ``Model(params or bmc_params(n), profile)`` (see :class:`BmcRun`)."""
-    run = BmcRun(profile, n, depth, properties, witnesses, params, timeout_ms)
+    run = BmcRun(profile, n, depth, properties, witnesses, params, rlimit)
     while run.advance(deadline):
         if deadline is not None and time.perf_counter() > deadline:
             break
@@ -690,35 +684,39 @@ def bmc(
 _TACTIC = ("simplify", "propagate-values", "solve-eqs", "elim-uncnstr", "smt")
 
 
+#: z3's resource limit per BMC query (a count, deterministic for one z3 version): the
+#: deepest query of ``mrtm check`` (authors, n = 3, depth 5) takes about 9e7.
+RLIMIT = 500_000_000
+
+
 def _solve(
-    assertions: Sequence[Any], goal: Any, deadline: float | None, timeout_ms: int
+    assertions: Sequence[Any], goal: Any, deadline: float | None, rlimit: int
 ) -> tuple[Any, z3.ModelRef | None]:
-    ms = timeout_ms
-    if deadline is not None:
-        ms = min(ms, int((deadline - time.perf_counter()) * 1000))
+    s = z3.Then(*_TACTIC).solver()
+    s.set("rlimit", rlimit)
+    if deadline is not None:  # the wall-clock cap: it may only leave a query unanswered
+        ms = int((deadline - time.perf_counter()) * 1000)
         if ms <= 0:
             return z3.unknown, None
-    s = z3.Then(*_TACTIC).solver()
-    s.set("timeout", ms)
+        s.set("timeout", ms)
     s.add(*assertions)
     r = s.check(goal)
     return r, (s.model() if r == z3.sat else None)
 
 
-def _why(deadline: float | None) -> str:
+def _why(deadline: float | None, rlimit: int) -> str:
     if deadline is not None and time.perf_counter() >= deadline:
-        return "time ran out"
-    return "solver timeout"
+        return "the time cap passed"
+    return f"z3's resource limit ({rlimit:.0e}) ran out"
 
 
 # ------------------------------------------------------------- mrtm check
 
 
-#: Depth caps of the BMC runs of ``mrtm check``, their shares of its time, and the
-#: depths ``check`` waits for once its searches are over (see :meth:`BmcJob.result`).
-CHECK_DEPTHS = {2: 12, 3: 10}
-CHECK_SHARES = {2: 0.4, 3: 0.6}
-MIN_DEPTHS = {2: 8, 3: 5}
+#: The depths of the BMC runs of ``mrtm check`` (small steps, n robots): counts, so
+#: the same on every machine.  They reach the known shortest counterexamples (printed's
+#: double pick: 4 steps at n = 2; authors' stale resurrection: 4 steps at n = 3).
+CHECK_DEPTHS = {2: 8, 3: 4}
 
 
 def check_witnesses(properties: Sequence[str]) -> list[str]:
@@ -739,14 +737,15 @@ def run_for_check(
     report: Callable[[Snapshot], Any] | None = None,
     stop: Callable[[Snapshot], bool] | None = None,
 ) -> Snapshot:
-    """The BMC runs of ``mrtm check``, n = 2 and n = 3, within ``seconds``.
+    """The BMC runs of ``mrtm check``, n = 2 and n = 3, each to its :data:`CHECK_DEPTHS`.
 
-    The two runs take turns, one depth at a time: next goes the one that would stay
-    furthest below its share of the time after its next depth (estimated from its
-    last), so both reach the shallow depths (where short counterexamples are) early.
-    A property violated in one run is dropped from the other, and a run that is over
-    leaves its time to the other.  ``report`` gets a snapshot after every depth;
-    ``stop`` (on the snapshot) ends the runs early.
+    The runs take turns one depth at a time, the shallower first (n = 2 on a tie), so
+    the order of the queries and every answer are the same on any machine.  A property
+    violated in one run is dropped from the other once that can no longer change the
+    reported counterexample.  ``seconds`` is a wall-clock cap: past it the runs stop
+    and are marked ``capped`` (their open properties are then undecided, never
+    decided by the clock).  ``report`` gets a snapshot after every depth; ``stop`` (on
+    the snapshot) ends the runs early.
     """
     deadline = time.perf_counter() + seconds
     props = [p for p in properties if p in BMC_PROPERTIES]
@@ -761,11 +760,16 @@ def run_for_check(
         return sorted((r.result for r in runs), key=lambda r: r.n)
 
     live = list(runs)
-    while live and time.perf_counter() < deadline:
-        run = min(live, key=lambda r: (r.result.seconds + r.next_cost()) / CHECK_SHARES[r.result.n])
+    while live:
+        if time.perf_counter() >= deadline:
+            for r in live:
+                r.result.capped = True
+            break
+        run = min(live, key=lambda r: (r.unrolling.depth, r.result.n))
         try:
             if not run.advance(deadline):
                 live.remove(run)
+                run.result.capped = time.perf_counter() >= deadline and not run.result.finished
         except Exception as exc:
             run.result.error = _error(exc)
             live.remove(run)
@@ -802,20 +806,20 @@ def _settled_for(r: BmcResult, p: str, runs: Sequence[Any]) -> bool:
 
 
 def enough(snapshot: Snapshot) -> bool:
-    """Is there nothing more ``check`` waits for?  For each property, either its
-    counterexample is settled (:func:`_settled_for` every run), or no run has one and
-    every run is over or past its :data:`MIN_DEPTHS`."""
+    """Is there nothing more ``check`` waits for?  Every run is over (finished, failed
+    or capped), or every property's counterexample is settled (:func:`_settled_for`)."""
 
     def over(r: BmcResult) -> bool:
-        return bool(r.error) or r.finished
+        return bool(r.error) or r.finished or r.capped
 
-    for p in {p for r in snapshot for p in r.properties}:
-        if _best(snapshot, p) is not None:
-            if not all(over(r) or p in r.found or _settled_for(r, p, snapshot) for r in snapshot):
-                return False
-        elif not all(over(r) or r.depth >= MIN_DEPTHS.get(r.n, 0) for r in snapshot):
-            return False
-    return True
+    if all(over(r) for r in snapshot):
+        return True
+    props = {p for r in snapshot for p in r.properties}
+    return bool(props) and all(
+        _best(snapshot, p) is not None
+        and all(over(r) or p in r.found or _settled_for(r, p, snapshot) for r in snapshot)
+        for p in props
+    )
 
 
 def _error(exc: BaseException) -> str:

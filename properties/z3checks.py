@@ -2,7 +2,8 @@
 
 Each query returns a :class:`Z3Result`: ``proved`` (the negation is unsat),
 ``counterexample`` (with concrete, decoded receipts/schedules, re-checked by
-running the same rule on Python values) or ``unknown`` (timeout).
+running the same rule on Python values) or ``unknown`` (z3's resource limit, a
+count, ran out).
 
 - :func:`algebra`: commutativity, associativity, idempotence of ``combine`` on
   symbolic schedules of ``n`` robots (``n = 1`` is the single-entry case).
@@ -55,11 +56,16 @@ class Z3Result:
     data: dict[str, Any] = field(default_factory=dict)
 
 
-def _solve(goal_negation: Any, timeout_ms: int, nice: Any) -> tuple[str, z3.ModelRef | None, float]:
+#: z3's resource limit per query (a count: the same answer on every machine and under
+#: any load; the catalog's queries take at most about 4e7: lease, n = 3).
+RLIMIT = 200_000_000
+
+
+def _solve(goal_negation: Any, rlimit: int, nice: Any) -> tuple[str, z3.ModelRef | None, float]:
     """Check ``goal_negation``; on sat, try once more under ``nice`` (small, readable
     values) so that a counterexample reads well.  The time reported is the first query's."""
     s = z3.Solver()
-    s.set("timeout", timeout_ms)
+    s.set("rlimit", rlimit)
     s.add(goal_negation)
     t0 = time.perf_counter()
     r = s.check()
@@ -87,7 +93,7 @@ def algebra(
     merge: MergeRule,
     law: str,
     n: int,
-    timeout_ms: int = 5000,
+    rlimit: int = RLIMIT,
     n_treasures: int = N_TREASURES,
     n_chargers: int = N_CHARGERS,
 ) -> Z3Result:
@@ -112,7 +118,7 @@ def algebra(
         raise ValueError(f"not an algebra law: {law}")
     dom = z3.And(*[wf_schedule(x, n_treasures, n_chargers, now) for x in operands])
     nice = _nice([r for x in operands for r in x], now)
-    status, model, dt = _solve(z3.And(dom, z3.Not(schedule_eq(lhs, rhs))), timeout_ms, nice)
+    status, model, dt = _solve(z3.And(dom, z3.Not(schedule_eq(lhs, rhs))), rlimit, nice)
     res = Z3Result(f"{law} n={n}", _status(status), dt, n)
     if model is not None:
         ops = [decode_schedule(model, x) for x in operands]
@@ -147,7 +153,7 @@ def double_pick(
     n: int,
     i: int,
     j: int,
-    timeout_ms: int = 5000,
+    rlimit: int = RLIMIT,
     n_treasures: int = N_TREASURES,
     n_chargers: int = N_CHARGERS,
 ) -> Z3Result:
@@ -164,7 +170,7 @@ def double_pick(
     dom = z3.And(
         wf_schedule(a, n_treasures, n_chargers, now), wf_schedule(b, n_treasures, n_chargers, now)
     )
-    status, model, dt = _solve(z3.And(dom, bad), timeout_ms, _nice([*a, *b], now))
+    status, model, dt = _solve(z3.And(dom, bad), rlimit, _nice([*a, *b], now))
     # sat means a counterexample exists: the negated goal is "bad"
     res = Z3Result(f"no_double_pick n={n} i={i} j={j}", _status(status), dt, n)
     if model is not None:
@@ -183,7 +189,7 @@ def double_pick(
     return res
 
 
-def expiry_bound(expiry: ExpiryRule, threshold: int, timeout_ms: int = 5000) -> Z3Result:
+def expiry_bound(expiry: ExpiryRule, threshold: int, rlimit: int = RLIMIT) -> Z3Result:
     """Is a live GO_TO_PICK claim written at ``t`` IDLE after expiry at every
     ``now >= t + threshold + 1``?"""
     r = sym_receipt("r", 0)
@@ -196,7 +202,7 @@ def expiry_bound(expiry: ExpiryRule, threshold: int, timeout_ms: int = 5000) -> 
         now >= r.timestamp + threshold + 1,
     )
     nice = z3.And(_nice([r], now), now <= r.timestamp + threshold + 1, r.timestamp >= 0)
-    status, model, dt = _solve(z3.And(dom, z3.Not(_is_idle(out))), timeout_ms, nice)
+    status, model, dt = _solve(z3.And(dom, z3.Not(_is_idle(out))), rlimit, nice)
     res = Z3Result(f"expiry_bound threshold={threshold}", _status(status), dt, 1)
     if model is not None:
         rc = decode_receipt(model, r)
@@ -206,7 +212,7 @@ def expiry_bound(expiry: ExpiryRule, threshold: int, timeout_ms: int = 5000) -> 
     return res
 
 
-def expiry_can_fire(expiry: ExpiryRule, threshold: int, timeout_ms: int = 5000) -> Z3Result:
+def expiry_can_fire(expiry: ExpiryRule, threshold: int, rlimit: int = RLIMIT) -> Z3Result:
     """Witness query: is there a receipt from the past that Check Expiration changes?
 
     ``proved`` here means "it can fire" (a witness was found); ``counterexample`` is
@@ -217,7 +223,7 @@ def expiry_can_fire(expiry: ExpiryRule, threshold: int, timeout_ms: int = 5000) 
     out = expiry.expire(Z3, r, now, threshold)
     dom = z3.And(wf_receipt(r, N_TREASURES, N_CHARGERS, now), now >= 0)
     changed = z3.Not(z3.And(*[getattr(out, f) == getattr(r, f) for f in _FIELDS]))
-    status, model, dt = _solve(z3.And(dom, changed), timeout_ms, _nice([r], now))
+    status, model, dt = _solve(z3.And(dom, changed), rlimit, _nice([r], now))
     res = Z3Result(f"expiry_can_fire threshold={threshold}", "unknown", dt, 1)
     if status == "sat" and model is not None:
         res.status = "proved"

@@ -65,7 +65,8 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
             session.config.stash[_KEY] = [f"coverage gate: no report ({exc})"]
             return
         report = json.loads(path.read_text())
-    gate = _whole_default_suite(session.config) and exitstatus == 0
+    whole = _whole_default_suite(session.config)
+    gate = whole and exitstatus == 0
     lines, short = [], []
     for pkg, (covered, total) in per_package(report).items():
         pct = 100.0 * covered / total if total else 100.0
@@ -75,7 +76,8 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
             mark = f"  below the target of {target:.0f}%"
             short.append(pkg)
         lines.append(f"  {pkg + '/':<16} {pct:5.1f}%  ({covered}/{total}){mark}")
-    head = "branch coverage per package" + ("" if gate else " (a subset ran: not gated)")
+    why = "" if gate else " (a subset ran: not gated)" if not whole else " (tests failed: not gated)"
+    head = "branch coverage per package" + why
     session.config.stash[_KEY] = [head, *lines]
     if gate and short:
         session.exitstatus = pytest.ExitCode.TESTS_FAILED

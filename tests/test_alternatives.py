@@ -26,7 +26,7 @@ from mrtm.model import (
 )
 from mrtm.model.alternatives import ALTERNATIVES, SOURCES
 from mrtm.properties import check, load_manifest, mismatches, z3checks
-from mrtm.properties.catalog import ALGEBRA, CATALOG
+from mrtm.properties.catalog import ALGEBRA, CATALOG, CLAUSES
 from mrtm.properties.iteration import Env, IterationModel, Scenario, distance_table
 from mrtm.properties.z3ops import Z3, decode_receipt, receipt_eq, schedule_eq, sym_schedule
 from mrtm.reference_impl.config import SimConfig
@@ -247,15 +247,19 @@ def test_manifest_has_every_alternative() -> None:
     for key in (*NAMES, "cbaa:expiration=off"):
         assert set(m[key]) == set(CATALOG), key
     assert m["authors_noexp"] == m["authors:expiration=off"]
-    assert {p for p, v in m["lww"].items() if v != "holds"} == {"no_double_pick", "owner_authority"}
-    assert {p for p, v in m["cbaa"].items() if v != "holds"} == {"merge_commutative"}
-    assert set(m["lease"].values()) == {"holds"}
+    # the run and algebra properties (the clause lemmas: tests/test_clauses.py)
+    def broken(key: str) -> set[str]:
+        return {p for p, v in m[key].items() if v != "holds" and p not in CLAUSES}
+
+    assert broken("lww") == {"no_double_pick", "owner_authority"}
+    assert broken("cbaa") == {"merge_commutative"}
+    assert broken("lease") == set()
 
 
 def test_pinned_verdicts_lww() -> None:
     # a violation stops the searches as soon as it is found: the budget is only a ceiling
     props = ["merge_commutative", "no_double_pick", "owner_authority"]
-    report = check("lww", properties=props, budget=45)
+    report = check("lww", properties=props)
     assert report.manifest_key == "lww" and not mismatches(report)
     assert report.verdict("merge_commutative").method.startswith("z3: proved")
     dp = report.verdict("no_double_pick")
@@ -280,10 +284,10 @@ def test_pinned_verdicts_lww() -> None:
 
 
 def test_pinned_verdicts_cbaa_and_lease_algebra() -> None:
-    cbaa = check("cbaa", properties=list(ALGEBRA), budget=45)
+    cbaa = check("cbaa", properties=list(ALGEBRA))
     assert not mismatches(cbaa)
     assert cbaa.verdict("merge_commutative").data["reachable"] is True
-    lease = check("lease", properties=list(ALGEBRA), budget=45)  # z3 only: no search
+    lease = check("lease", properties=list(ALGEBRA))  # z3 only: no search
     assert not mismatches(lease)
     assert all(v.method.startswith("z3: proved") for v in lease.verdicts)
     lease_merge = get_profile("lease").merge
@@ -295,7 +299,7 @@ def test_pinned_verdicts_cbaa_and_lease_algebra() -> None:
 
 def test_pinned_verdicts_authors_noexp() -> None:
     report = check(
-        "authors_noexp", properties=["no_permanent_deadlock", "expiry_happens"], budget=45
+        "authors_noexp", properties=["no_permanent_deadlock", "expiry_happens"],
     )
     assert not mismatches(report)
     assert "never fire" in report.verdict("expiry_happens").method

@@ -25,6 +25,7 @@ from mrtm.properties.examples import farther_keeps
 from mrtm.properties.monitors import Monitor, run_monitor
 from mrtm.properties.z3bmc import (
     BMC_PROPERTIES,
+    CHECK_DEPTHS,
     BmcJob,
     bmc,
     bmc_params,
@@ -178,7 +179,7 @@ def test_check_uses_the_bmc_trace_and_it_round_trips(tmp_path) -> None:
     from mrtm.traces.format import load_trace, write_trace
 
     printed = get_profile("printed")
-    report = check("printed", properties=["no_double_pick"], budget=20)
+    report = check("printed", properties=["no_double_pick"])
     v = report.verdict("no_double_pick")
     assert v.verdict == "violated"
     assert v.method == "z3 BMC (n=2), 4 small steps"  # shorter than any iteration-order run
@@ -198,14 +199,21 @@ def test_check_uses_the_bmc_trace_and_it_round_trips(tmp_path) -> None:
 
 
 def test_check_reports_the_bmc_depths_of_a_holds_verdict() -> None:
-    t0 = time.perf_counter()
-    report = check("sound", properties=["charger_exclusive"], budget=8)
+    report = check("sound", properties=["charger_exclusive"])
     v = report.verdict("charger_exclusive")
     assert v.verdict == "holds"
-    assert v.method.startswith("z3 BMC: no counterexample up to depth ")
-    assert "(n=2)" in v.method and "(n=3)" in v.method
+    # the depths are the count budget, whatever the machine's speed
+    assert v.method.startswith(
+        f"z3 BMC: no counterexample up to depth {CHECK_DEPTHS[2]} (n=2), {CHECK_DEPTHS[3]} (n=3)"
+    )
     assert "recharge_happens at depth 4" in v.details
-    assert time.perf_counter() - t0 < 16
+
+
+def test_a_time_cap_only_leaves_a_verdict_undecided() -> None:
+    # far too little time for the count budgets: never a "holds" the searches did not earn
+    v = check("sound", properties=["charger_exclusive"], budget=0.05).verdict("charger_exclusive")
+    assert v.verdict == "unknown"
+    assert v.method == "the time cap was reached" and "--budget" in v.details
 
 
 @pytest.mark.slow

@@ -24,7 +24,7 @@ from mrtm.tools.compare import compare_rules
 def test_verdicts_side_by_side_and_the_same_seeds() -> None:
     comp = compare_rules(
         "sound", "authors", trials=2, iterations=150, experiments=[1, 3],
-        budget=45, properties=["merge_commutative"],
+        properties=["merge_commutative"],
     )  # fmt: skip
     rows = {r["property"]: r for r in comp.verdict_rows()}
     assert rows["merge_commutative"]["a"] == "holds"

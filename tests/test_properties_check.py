@@ -24,7 +24,7 @@ def _replays(v, profile) -> None:
 
 def test_printed_deadlocks_with_a_short_counterexample() -> None:
     # the budget is a ceiling: the search stops when it finds the violation (~5 s idle)
-    report = check("printed", properties=["no_permanent_deadlock", "expiry_happens"], budget=40)
+    report = check("printed", properties=["no_permanent_deadlock", "expiry_happens"])
     v = report.verdict("no_permanent_deadlock")
     assert v.verdict == "violated"
     ce = v.counterexample
@@ -46,7 +46,7 @@ def test_printed_deadlocks_with_a_short_counterexample() -> None:
 
 
 def test_authors_algebra_violated_by_z3_and_reachable() -> None:
-    report = check("authors", properties=["merge_commutative", "merge_associative"], budget=25)
+    report = check("authors", properties=["merge_commutative", "merge_associative"])
     comm = report.verdict("merge_commutative")
     assert comm.verdict == "violated" and comm.method.startswith("z3")
     ce = comm.counterexample
@@ -61,7 +61,7 @@ def test_authors_algebra_violated_by_z3_and_reachable() -> None:
 
 
 def test_authors_without_expiry_deadlocks() -> None:
-    report = check("authors", properties=["no_permanent_deadlock"], budget=20, expiration=None)
+    report = check("authors", properties=["no_permanent_deadlock"], expiration=None)
     v = report.verdict("no_permanent_deadlock")
     assert v.verdict == "violated"
     assert v.counterexample.params.expiration is None
@@ -69,7 +69,7 @@ def test_authors_without_expiry_deadlocks() -> None:
 
 
 def test_authors_owner_authority_is_broken_by_equal_timestamps() -> None:
-    report = check("authors", properties=["owner_authority"], budget=20)
+    report = check("authors", properties=["owner_authority"])
     v = report.verdict("owner_authority")
     assert v.verdict == "violated"
     ce = v.counterexample
@@ -78,7 +78,7 @@ def test_authors_owner_authority_is_broken_by_equal_timestamps() -> None:
 
 
 def test_broken_example_rule_is_caught() -> None:
-    report = check(farther_keeps, properties=["no_double_pick"], budget=20)
+    report = check(farther_keeps, properties=["no_double_pick"])
     v = report.verdict("no_double_pick")
     assert v.verdict == "violated"
     assert "z3 pair" in v.details
@@ -93,7 +93,7 @@ def test_broken_example_rule_is_caught() -> None:
 
 
 def test_sound_holds_everywhere_none_vacuous() -> None:
-    report = check("sound", budget=30)
+    report = check("sound")
     assert report.seconds < 60
     table = report.as_table()
     assert set(table) == set(CATALOG)

@@ -36,6 +36,7 @@ from mrtm.properties import (
     mismatches,
     replay_violation,
     report_to_dict,
+    z3bmc,
     z3checks,
 )
 from mrtm.properties import explore as explore_mod
@@ -149,7 +150,7 @@ def test_manifest_keys_name_the_expiration() -> None:
 
 
 def test_witnesses_checked_on_their_own_are_searched_for() -> None:
-    report = check("sound", properties=["pick_conflict", "expiry_happens"], budget=30)
+    report = check("sound", properties=["pick_conflict", "expiry_happens"])
     for v in report.verdicts:
         assert v.verdict == "holds", v
         assert v.method == "witnessed in the explicit search"
@@ -165,7 +166,7 @@ def test_witnesses_checked_on_their_own_are_searched_for() -> None:
 def test_a_witness_without_budget_is_unknown() -> None:
     v = check("sound", properties=["pick_conflict"], budget=0).verdict("pick_conflict")
     assert (v.verdict, v.method) == ("unknown", "not witnessed within the budget")
-    assert "BFS pair (n=2): depth 0, 1 states" in v.details
+    assert "BFS pair (n=2): to depth 0, 1 states" in v.details
 
 
 def test_expiry_switched_off_never_happens() -> None:
@@ -179,20 +180,25 @@ def test_expiry_switched_off_never_happens() -> None:
 # --------------------------------------------------------------- run verdicts
 
 
-def test_without_budget_response_properties_are_vacuous_and_say_why() -> None:
+def test_without_time_run_properties_are_unknown_never_vacuous_or_holds() -> None:
+    # the cap stops every search before its count budget: nothing may be decided
     report = check(
         "sound", properties=["eventual_consistency", "no_permanent_deadlock", "no_death"], budget=0
     )
-    ec, dl, nd = report.verdicts
-    assert ec.verdict == dl.verdict == nd.verdict == "vacuous"
-    assert ec.details.startswith("never fired: eventual_consistency antecedent;")
-    assert dl.details.startswith("never fired: no_permanent_deadlock antecedent;")
-    assert nd.details.startswith("never fired: recharge_happens;")
-    assert "Hypothesis (ci, n=3): 0 schedules (budget ran out)" in ec.details
+    for v in report.verdicts:
+        assert (v.verdict, v.method) == ("unknown", "the time cap was reached")
+        assert "BFS pair, BFS pair-energy, BFS trio, Hypothesis" in v.details
+        assert "a larger --budget decides it" in v.details
 
 
-def test_printed_stale_resurrection_is_vacuous_because_expiry_never_fires() -> None:
-    report = check("printed", properties=["no_stale_resurrection"], budget=1)
+@pytest.fixture
+def shallow_bmc(monkeypatch: pytest.MonkeyPatch) -> None:
+    """BMC depths of 2 and 1 small steps: a count budget small enough for a unit test."""
+    monkeypatch.setattr(z3bmc, "CHECK_DEPTHS", {2: 2, 3: 1})
+
+
+def test_printed_stale_resurrection_is_vacuous_because_expiry_never_fires(shallow_bmc) -> None:
+    report = check("printed", properties=["no_stale_resurrection"])
     v = report.verdict("no_stale_resurrection")
     assert v.verdict == "vacuous"
     assert v.details.startswith("never fired: expiry_happens (z3: expiry can never fire);")
@@ -201,7 +207,7 @@ def test_printed_stale_resurrection_is_vacuous_because_expiry_never_fires() -> N
 
 def test_a_rule_that_never_propagates_news_breaks_eventual_consistency() -> None:
     deaf = _profile("deaf", merge=_deaf)
-    v = check(deaf, properties=["eventual_consistency"], budget=30).verdict("eventual_consistency")
+    v = check(deaf, properties=["eventual_consistency"]).verdict("eventual_consistency")
     assert v.verdict == "violated" and v.method.startswith("BFS pair")
     ce = v.counterexample
     assert ce is not None and isinstance(ce.actions[ce.step], Tick)  # sampled at iteration ends
@@ -221,7 +227,7 @@ def test_a_counterexample_only_hypothesis_reaches_is_reported(
 
     monkeypatch.setattr(explore_mod, "time", Spent)
     crash = _profile("crash_on_treasure_1", merge=_crash_on_treasure_1)
-    v = check(crash, properties=["no_death"], budget=120).verdict("no_death")
+    v = check(crash, properties=["no_death"]).verdict("no_death")
     assert (v.verdict, v.method) == ("violated", "Hypothesis ci, shrunk")
     ce = v.counterexample
     assert ce is not None and ce.params == hypothesis_params()[0]
@@ -234,7 +240,7 @@ def test_a_counterexample_only_hypothesis_reaches_is_reported(
 
 def test_a_reachable_idempotence_violation_is_found_by_the_search() -> None:
     restamp = _profile("restamp", merge=_restamp)
-    v = check(restamp, properties=["merge_idempotent"], budget=30).verdict("merge_idempotent")
+    v = check(restamp, properties=["merge_idempotent"]).verdict("merge_idempotent")
     assert v.verdict == "violated" and v.data["reachable"] is True
     assert v.method == "z3 (n=1) + reachability search"
     ce = v.counterexample
@@ -287,13 +293,13 @@ def test_check_reports_unreplayed_z3_answers_as_no_answer() -> None:
     assert not dp.method.startswith("z3: proved") and "z3 pair" not in dp.details
 
 
-def test_an_unreachable_z3_double_pick_is_reported_as_not_reached() -> None:
+def test_an_unreachable_z3_double_pick_is_reported_as_not_reached(shallow_bmc) -> None:
     far = _profile("far_claim", merge=_far_claim)
     res = z3checks.double_pick(far.merge, 2, 0, 1)
     assert res.status == "counterexample"
     assert res.operands[0][0].distance == 7.25  # outside the readable values, kept anyway
-    v = check(far, properties=["no_double_pick"], budget=1).verdict("no_double_pick")
-    assert v.verdict in ("holds", "vacuous")  # no run has a distance of 7.25
+    v = check(far, properties=["no_double_pick"]).verdict("no_double_pick")
+    assert v.verdict == "holds"  # no run has a distance of 7.25
     assert "; z3 pair: PICK T0 @0 p1 d7.25" in v.details
     assert v.details.endswith("(Exchange(0, 1), now=0) — not reached from the initial state")
 

@@ -39,7 +39,7 @@ good = MergeRule("good", MERGE_RULES["sound"].merge, "the sound merge, renamed")
 SUITES = """
 from mrtm.tools import pytest_suite
 
-TestBroken = pytest_suite("myrules:broken", properties=["no_double_pick"], budget=45)
+TestBroken = pytest_suite("myrules:broken", properties=["no_double_pick"])
 """
 
 
@@ -66,7 +66,7 @@ def user_repo(tmp_path: Path) -> Path:
 
 def test_check_rule_outcome_message_and_trace(tmp_path: Path) -> None:
     rule = "mrtm.properties.examples:farther_keeps"
-    result = check_rule(rule, properties=["no_double_pick"], budget=45, traces=tmp_path)
+    result = check_rule(rule, properties=["no_double_pick"], traces=tmp_path)
     assert not result.ok and result.manifest_key == f"rule:{rule}"
     (o,) = result.failures
     assert (o.property, o.verdict, o.expected) == ("no_double_pick", "violated", "holds")
@@ -78,18 +78,18 @@ def test_check_rule_outcome_message_and_trace(tmp_path: Path) -> None:
     ce = Counterexample(trace.property, trace.target, trace.params, trace.initial,
                         list(trace.actions), trace.step, list(trace.digests), trace.method)  # fmt: skip
     assert replay_violation(ce, farther_keeps) == trace.step
-    assert check_rule(rule, properties=["no_double_pick"], budget=45, traces=tmp_path) is result
+    assert check_rule(rule, properties=["no_double_pick"], traces=tmp_path) is result
 
 
 def test_same_verdicts_and_traces_as_mrtm_check(tmp_path: Path, capsys) -> None:
     rule = "mrtm.properties.examples:farther_keeps"
     props = ["no_double_pick", "merge_commutative"]
     report = tmp_path / "check.json"
-    code = main(["check", "--rule", rule, "--properties", *props, "--budget", "45",
+    code = main(["check", "--rule", rule, "--properties", *props, "--budget", "300",
                  "--json", str(report), "--traces", str(tmp_path / "cli")])  # fmt: skip
     capsys.readouterr()
     assert code == 1
-    result = check_rule(rule, properties=props, budget=45, traces=tmp_path / "api")
+    result = check_rule(rule, properties=props, traces=tmp_path / "api")
     cli = {v["property"]: v for v in json.loads(report.read_text())["verdicts"]}
     assert {p: v["verdict"] for p, v in cli.items()} == result.report.as_table()
     assert {p: v["expected"] for p, v in cli.items()} == {
@@ -116,13 +116,13 @@ def test_expectations_parse_and_override() -> None:
         parse_expectations(["no_death=broken"])
     with pytest.raises(UnknownNameError):
         parse_expectations(["no_deth=holds"])
-    pinned = check_rule(farther_keeps, properties=["no_double_pick"], budget=45, traces=None,
+    pinned = check_rule(farther_keeps, properties=["no_double_pick"], traces=None,
                         expected={"no_double_pick": "violated"})  # fmt: skip
     assert pinned.ok and pinned.outcomes[0].trace is None
 
 
 def test_builtin_profiles_expect_the_manifest() -> None:
-    result = check_rule("authors", properties=["merge_commutative"], budget=45, traces=None)
+    result = check_rule("authors", properties=["merge_commutative"], traces=None)
     assert result.ok and result.outcomes[0].verdict == "violated"
     assert get_profile("authors").name == result.target
 
@@ -135,7 +135,7 @@ def test_broken_rule_fails_in_the_plugin_and_the_suite(user_repo: Path) -> None:
     (run / "test_rule_suite.py").write_text(SUITES)
     proc = _pytest(
         run, "--mrtm-rule", "myrules:broken", "--mrtm-properties", "no_double_pick,merge_commutative",
-        "--mrtm-budget", "45", "--junitxml", "junit.xml", "--rootdir", str(run),
+        "--mrtm-budget", "300", "--junitxml", "junit.xml", "--rootdir", str(run),
     )  # fmt: skip
     out = proc.stdout
     assert proc.returncode == 1, out + proc.stderr
@@ -163,11 +163,11 @@ def test_broken_rule_fails_in_the_plugin_and_the_suite(user_repo: Path) -> None:
 def test_sound_passes_and_a_known_bug_can_be_pinned(user_repo: Path) -> None:
     (user_repo / "test_good.py").write_text(
         "from mrtm.tools import pytest_suite\n"
-        'TestGood = pytest_suite("myrules:good", properties=["merge_commutative"], budget=3)\n'
+        'TestGood = pytest_suite("myrules:good", properties=["merge_commutative"])\n'
     )
     proc = _pytest(
         user_repo, "--mrtm-rule", "sound", "--mrtm-rule", "myrules:broken",
-        "--mrtm-properties", "merge_commutative,no_double_pick", "--mrtm-budget", "6",
+        "--mrtm-properties", "merge_commutative,no_double_pick", "--mrtm-budget", "300",
         "--mrtm-expect", "myrules:broken::no_double_pick=violated",
         "--junitxml", "junit.xml", "-v",
     )  # fmt: skip
@@ -353,7 +353,7 @@ def test_the_ci_workflow_runs_locally(tmp_path: Path) -> None:
         PATH=f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}",
         VIRTUAL_ENV=str(venv),
         MRTM_SPEC=str(ROOT),
-        MRTM_BUDGET="6",
+        MRTM_BUDGET="300",
         PIP_NO_DEPS="1",
         PYTEST_ADDOPTS="--mrtm-properties no_double_pick,merge_commutative",
     )

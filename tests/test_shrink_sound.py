@@ -153,7 +153,7 @@ def deaf_trace(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Trace]:
     (folder / "mrtm_test_deaf_rule.py").write_text(DEAF_SOURCE)
     with pytest.MonkeyPatch.context() as mp:
         mp.syspath_prepend(str(folder))
-        v = check(DEAF, properties=["eventual_consistency"], budget=20).verdict(
+        v = check(DEAF, properties=["eventual_consistency"]).verdict(
             "eventual_consistency"
         )
         assert v.verdict == "violated" and v.counterexample is not None

@@ -72,7 +72,7 @@ def test_long_details_are_clipped_in_the_message() -> None:
 def test_a_vanished_violation_says_so_and_names_no_trace() -> None:
     """Expecting a violation of a rule that holds: the fix hint, no step, no trace."""
     result = check_rule(
-        "sound", properties=["merge_commutative"], budget=10, traces=None,
+        "sound", properties=["merge_commutative"], traces=None,
         expected={"merge_commutative": "violated"},
     )  # fmt: skip
     assert not result.ok
@@ -124,7 +124,7 @@ def test_compare_rules_refuses_bad_arguments_before_any_work(
 
 def test_a_verdicts_only_comparison_has_no_metrics() -> None:
     comp = compare_rules(
-        "sound", "cbaa", properties=["merge_commutative"], budget=10, run_metrics=False
+        "sound", "cbaa", properties=["merge_commutative"], run_metrics=False
     )
     assert comp.a.trials == {} == comp.b.trials and comp.metric_seconds == 0.0
     assert [(r["a"], r["b"]) for r in comp.verdict_rows()] == [("holds", "violated")]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import pytest
 
 from mrtm.properties import load_manifest
+from mrtm.properties.catalog import CLAUSES
 from mrtm.traces.corpus import SOURCES, check_corpus, corpus_dir, load_corpus_manifest
 from mrtm.traces.format import load_trace
 
@@ -27,8 +28,10 @@ def test_every_violation_of_the_built_in_profiles_is_in_the_corpus() -> None:
                if e["expected"] == "violated" and "replay_as" not in e}  # fmt: skip
     untraceable = {(u["manifest_key"], u["property"]) for u in manifest["untraceable"]}
     expected = load_manifest()
+    # the clause lemmas' counterexamples are one- or two-step replays from a state z3
+    # built (tests/test_clauses.py replays every one); the corpus holds the runs
     wanted = {(key, prop) for key in expected for prop, v in expected[key].items()
-              if v == "violated"}  # fmt: skip
+              if v == "violated" and prop not in CLAUSES}  # fmt: skip
     assert wanted <= covered | untraceable, sorted(wanted - covered - untraceable)
     assert set(SOURCES) == {key for key, _ in wanted}
     # what no trace can show is only a 'sometimes' witness, with its reason

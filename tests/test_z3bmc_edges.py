@@ -15,7 +15,7 @@ from mrtm.properties.check import Verdict
 from mrtm.properties.explore import Found
 from mrtm.properties.z3bmc import (
     BMC_PROPERTIES,
-    MIN_DEPTHS,
+    CHECK_DEPTHS,
     SET_LINKS,
     BmcJob,
     BmcResult,
@@ -81,10 +81,10 @@ def test_a_spent_deadline_leaves_the_properties_unknown_and_ends_the_run() -> No
     run = BmcRun(SOUND, 2, 3, [DP], ["pick_conflict"])
     assert run.advance(time.perf_counter() - 1.0) is False
     res = run.result
-    assert res.unknown == {DP: "time ran out at depth 1"}
+    assert res.unknown == {DP: "the time cap passed at depth 1"}
     assert res.depth == 0 and res.finished and res.holds_to == {} and res.witnesses == {}
     assert run.advance() is False  # over
-    assert summary([res], DP) == "n=2: no counterexample up to depth 0, time ran out at depth 1"
+    assert summary([res], DP) == "n=2: no counterexample up to depth 0, the time cap passed at depth 1"
 
 
 def test_witnesses_are_looked_for_only_up_to_their_depth() -> None:
@@ -214,12 +214,14 @@ def test_a_counterexample_is_settled_once_no_run_can_beat_it() -> None:
     assert not _settled_for(s2, DP, [s2, _res(3, found=4, replayed=False)])
 
 
-def test_without_a_counterexample_check_waits_for_the_minimum_depths() -> None:
-    r2, r3 = _res(2, depth=MIN_DEPTHS[2]), _res(3, depth=MIN_DEPTHS[3] - 1)
+def test_without_a_counterexample_check_waits_for_every_run_to_end() -> None:
+    # no clock in it: a run is over when it reached its depth, failed or was capped
+    r2, r3 = _res(2, depth=CHECK_DEPTHS[2], finished=True), _res(3, depth=CHECK_DEPTHS[3] - 1)
     assert not enough([r2, r3])
     r3.finished = True
     assert enough([r2, r3])
     assert enough([r2, _res(3, error="Z3Exception: cast")])
+    assert enough([r2, _res(3, capped=True)])
 
 
 def test_an_unreplayed_trace_is_reported_but_never_used() -> None:

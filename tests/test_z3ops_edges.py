@@ -53,7 +53,7 @@ def test_an_unreachable_algebra_violation_is_reported_with_its_z3_witness() -> N
     from mrtm.model import Model, Tick, get_profile
     from mrtm.properties import check
 
-    r = check("authors", properties=["merge_idempotent"], budget=4)
+    r = check("authors", properties=["merge_idempotent"])
     v = r.verdict("merge_idempotent")
     assert v.verdict == "violated" and v.data["reachable"] is False
     ce = v.counterexample

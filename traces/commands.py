@@ -28,7 +28,7 @@ from mrtm.model.outputs import (
     write_json,
 )
 from mrtm.properties import check, mismatches, property_names, report_to_dict
-from mrtm.properties.check import DEFAULT_BUDGET, expected_verdicts
+from mrtm.properties.check import DEFAULT_BUDGET, expected_verdicts, state_drift
 
 from .format import write_trace
 
@@ -68,7 +68,14 @@ def _register_check(subparsers: Any) -> None:
         metavar="NAME",
         help=f"subset of the catalog (default: all): {', '.join(property_names())}",
     )
-    p.add_argument("--budget", type=positive_float, default=DEFAULT_BUDGET, metavar="SECONDS")
+    p.add_argument(
+        "--budget",
+        type=positive_float,
+        default=DEFAULT_BUDGET,
+        metavar="SECONDS",
+        help="wall-clock cap (default %(default)gs): the verdicts rest on count budgets, the "
+        "same on every machine; a search the cap stops leaves its properties 'unknown'",
+    )
     p.add_argument(
         "--expiration",
         metavar="N|off",
@@ -131,22 +138,31 @@ def run_check(args: argparse.Namespace) -> int:
         if v.property in traces:
             print(f"  {'':<{width}}  trace: {traces[v.property]}", file=out)
     bad = mismatches(report)
+    drift = state_drift(report)
+    for e in report.explored:
+        how = "exhausted" if e["exhausted"] else f"to depth {e['depth']}"
+        print(
+            f"  explored {e['scenario']}: {e['states']} states, {e['transitions']} transitions, "
+            f"{how}, {e['seconds']:.1f}s",
+            file=out,
+        )
+    for scenario, pinned, got in drift:
+        print(
+            f"  state count drifted: {scenario} explored {got} states, the manifest pins "
+            f"{pinned} (the rules or the searches changed: update properties/manifest.json "
+            "if that is intended)",
+            file=out,
+        )
     print(
         f"{len(report.verdicts) - len(bad)}/{len(report.verdicts)} verdicts as expected "
         f"in {report.seconds:.1f}s",
         file=out,
     )
-    if bad and report.budget < DEFAULT_BUDGET:
+    if bad and any(v.verdict == "unknown" for v in report.verdicts):
         print(
-            f"  the manifest's verdicts are pinned at the default budget ({DEFAULT_BUDGET:g}s); "
-            f"with {report.budget:g}s the searches may stop before they decide: a drift here "
-            "may be the budget, not the rule (rerun without --budget)",
-            file=out,
-        )
-    elif bad and any(v.verdict == "unknown" for v in report.verdicts):
-        print(
-            "  some verdicts are 'unknown': the budget ran out before they were decided "
-            "(a larger --budget decides them)",
+            f"  some verdicts are 'unknown': the time cap ({report.budget:g}s) stopped a search "
+            "before its count budget; the verdicts do not depend on the machine, only on "
+            "finishing (a larger --budget decides them)",
             file=out,
         )
     if args.json:
@@ -158,7 +174,7 @@ def run_check(args: argparse.Namespace) -> int:
         write_json(json_out or STDOUT, doc)
     if junit_out is not None:
         junit_out.write_text(_junit(report, expected, traces))
-    return EXIT_MISMATCH if bad else EXIT_OK
+    return EXIT_MISMATCH if bad or drift else EXIT_OK
 
 
 def _junit(report: Any, expected: dict[str, str], traces: dict[str, str]) -> str:

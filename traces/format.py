@@ -127,6 +127,7 @@ class Trace:
     threshold: int | None = None
     algebra: dict[str, Any] | None = None
     mrtm_version: str = ""
+    loop: int | None = None  # a lasso: actions[loop:] repeat forever
     source: str = "<data>"
     verified: bool = field(default=False, compare=False)
 
@@ -167,6 +168,8 @@ def trace_document(ce: Counterexample | Trace, seed: int | str | None = None) ->
         violation["note"] = ce.note
     if ce.threshold is not None:
         violation["threshold"] = ce.threshold
+    if ce.loop is not None:
+        violation["loop"] = ce.loop
     if ce.algebra is not None:
         violation["algebra"] = ce.algebra
     if isinstance(ce, Trace) and seed is None:
@@ -395,7 +398,12 @@ def decode_trace(doc: Any, source: str = "<data>", verify: bool = True) -> Trace
         algebra=algebra,
         mrtm_version=doc["mrtm_version"],
         source=source,
+        loop=v.get("loop"),
     )
+    if trace.loop is not None and trace.loop >= len(actions):
+        raise TraceError(
+            source, "$.violation.loop", f"loop {trace.loop} but the trace has {len(actions)} actions"
+        )
     initial_digest = doc.get("initial_digest")
     if initial_digest is not None and initial_digest != state_digest(initial):
         raise ReplayDivergence(source, -1, "", initial_digest, state_digest(initial))

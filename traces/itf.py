@@ -100,7 +100,13 @@ def to_itf(trace: Trace, states: Sequence[State]) -> dict[str, Any]:
     }
     if trace.algebra is not None:
         meta["mrtm"]["algebra"] = {"law": trace.algebra["law"], "now": trace.algebra["now"]}
-    return {"#meta": meta, "vars": list(VARS), "states": out_states}
+    doc: dict[str, Any] = {"#meta": meta, "vars": list(VARS), "states": out_states}
+    if trace.loop is not None:
+        # ITF's loop: the index of the state the last one returns to (here: equal up to
+        # the time abstraction, timestamps and clock shifted)
+        doc["loop"] = trace.loop
+        meta["mrtm"]["loop"] = "a lasso: equal up to the time abstraction (explore.abstract_key)"
+    return doc
 
 
 # ----------------------------------------------------------------- validation
