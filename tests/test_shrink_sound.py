@@ -23,6 +23,7 @@ The sweep over the whole corpus is ``slow``.
 from __future__ import annotations
 
 import random
+import re
 import sys
 from collections.abc import Iterator
 from itertools import combinations
@@ -252,7 +253,7 @@ def test_deleting_mandated_steps_gives_no_protocol_run(deaf_trace: Trace) -> Non
     assert replay(short, rule=DEAF).reproduced
     assert not rederives(short, profile)
     problem = protocol_problem(short, profile)
-    assert problem is not None and problem.startswith("step 0 is ")
+    assert problem is not None and re.match(r"step \d+ is \w+\(.*\) where the protocol", problem)
     with pytest.raises(TraceError, match="not a sequence of whole iterations"):
         replay(short, profile="sound", rule=DEAF)  # no environment to re-target
 

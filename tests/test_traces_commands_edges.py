@@ -62,12 +62,11 @@ def test_a_drift_fails_its_junit_case_and_says_why(
     assert lines[3].split()[:3] == ["recharge_happens", "unknown", "0.25s"]
     assert lines[3].endswith("not witnessed within the budget  (expected holds)")
     assert lines[4] == "1/2 verdicts as expected in 0.8s"
-    if budget < DEFAULT_BUDGET:  # the drift may be the budget's
-        assert lines[5].strip().startswith("the manifest's verdicts are pinned at the default")
-    else:  # at the default budget, only the undecided verdict can explain it
-        assert lines[5].strip() == (
-            "some verdicts are 'unknown': the budget ran out before they were decided "
-            "(a larger --budget decides them)")  # fmt: skip
+    # whatever the cap, only the undecided verdict can explain a drift of this kind
+    assert lines[5].strip() == (
+        f"some verdicts are 'unknown': the time cap ({budget:g}s) stopped a search before "
+        "its count budget; the verdicts do not depend on the machine, only on finishing "
+        "(a larger --budget decides them)")  # fmt: skip
     assert len(lines) == 6
     original = load_trace(corpus_dir() / "printed-no_double_pick.json")
     assert load_trace(written) == replace(original, source=str(written))

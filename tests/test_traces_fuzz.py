@@ -98,7 +98,8 @@ def assert_clean_rejection(path: Path) -> TraceError:
     text = str(err)
     assert text.startswith(f"{path}: $"), text
     assert err.field.startswith("$"), text
-    assert "\n" not in text and len(text) - len(str(path)) < 320, text
+    # one line; an unknown name lists what is available (26 properties: ~550 characters)
+    assert "\n" not in text and len(text) - len(str(path)) < 1000, text
     return err
 
 
