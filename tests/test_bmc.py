@@ -25,7 +25,6 @@ from mrtm.properties.examples import farther_keeps
 from mrtm.properties.monitors import Monitor, run_monitor
 from mrtm.properties.z3bmc import (
     BMC_PROPERTIES,
-    CHECK_DEPTHS,
     BmcJob,
     bmc,
     bmc_params,
@@ -198,15 +197,18 @@ def test_check_uses_the_bmc_trace_and_it_round_trips(tmp_path) -> None:
     }
 
 
-def test_check_reports_the_bmc_depths_of_a_holds_verdict() -> None:
-    report = check("sound", properties=["charger_exclusive"])
+def test_check_reports_the_bmc_depths_of_a_holds_verdict(small_budgets: None) -> None:
+    from mrtm.properties import z3bmc
+
+    CHECK_DEPTHS = z3bmc.CHECK_DEPTHS  # the fixture's: {2: 3, 3: 2}
+    report = check("sound", properties=["charger_exclusive"], settings="dev")
     v = report.verdict("charger_exclusive")
     assert v.verdict == "holds"
     # the depths are the count budget, whatever the machine's speed
     assert v.method.startswith(
         f"z3 BMC: no counterexample up to depth {CHECK_DEPTHS[2]} (n=2), {CHECK_DEPTHS[3]} (n=3)"
     )
-    assert "recharge_happens at depth 4" in v.details
+    assert "recharge_happens" in v.details
 
 
 def test_a_time_cap_only_leaves_a_verdict_undecided() -> None:

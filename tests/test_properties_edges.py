@@ -36,7 +36,6 @@ from mrtm.properties import (
     mismatches,
     replay_violation,
     report_to_dict,
-    z3bmc,
     z3checks,
 )
 from mrtm.properties import explore as explore_mod
@@ -191,14 +190,8 @@ def test_without_time_run_properties_are_unknown_never_vacuous_or_holds() -> Non
         assert "a larger --budget decides it" in v.details
 
 
-@pytest.fixture
-def shallow_bmc(monkeypatch: pytest.MonkeyPatch) -> None:
-    """BMC depths of 2 and 1 small steps: a count budget small enough for a unit test."""
-    monkeypatch.setattr(z3bmc, "CHECK_DEPTHS", {2: 2, 3: 1})
-
-
-def test_printed_stale_resurrection_is_vacuous_because_expiry_never_fires(shallow_bmc) -> None:
-    report = check("printed", properties=["no_stale_resurrection"])
+def test_printed_stale_resurrection_is_vacuous_because_expiry_never_fires(small_budgets) -> None:
+    report = check("printed", properties=["no_stale_resurrection"], settings="dev")
     v = report.verdict("no_stale_resurrection")
     assert v.verdict == "vacuous"
     assert v.details.startswith("never fired: expiry_happens (z3: expiry can never fire);")
@@ -293,12 +286,12 @@ def test_check_reports_unreplayed_z3_answers_as_no_answer() -> None:
     assert not dp.method.startswith("z3: proved") and "z3 pair" not in dp.details
 
 
-def test_an_unreachable_z3_double_pick_is_reported_as_not_reached(shallow_bmc) -> None:
+def test_an_unreachable_z3_double_pick_is_reported_as_not_reached(small_budgets) -> None:
     far = _profile("far_claim", merge=_far_claim)
     res = z3checks.double_pick(far.merge, 2, 0, 1)
     assert res.status == "counterexample"
     assert res.operands[0][0].distance == 7.25  # outside the readable values, kept anyway
-    v = check(far, properties=["no_double_pick"]).verdict("no_double_pick")
+    v = check(far, properties=["no_double_pick"], settings="dev").verdict("no_double_pick")
     assert v.verdict == "holds"  # no run has a distance of 7.25
     assert "; z3 pair: PICK T0 @0 p1 d7.25" in v.details
     assert v.details.endswith("(Exchange(0, 1), now=0) — not reached from the initial state")

@@ -49,11 +49,13 @@ def test_decoding_values() -> None:
         decode_value(m, z3.StringVal("s"))
 
 
-def test_an_unreachable_algebra_violation_is_reported_with_its_z3_witness() -> None:
+def test_an_unreachable_algebra_violation_is_reported_with_its_z3_witness(
+    small_budgets: None,
+) -> None:
     from mrtm.model import Model, Tick, get_profile
     from mrtm.properties import check
 
-    r = check("authors", properties=["merge_idempotent"])
+    r = check("authors", properties=["merge_idempotent"], settings="dev")
     v = r.verdict("merge_idempotent")
     assert v.verdict == "violated" and v.data["reachable"] is False
     ce = v.counterexample
