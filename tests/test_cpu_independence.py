@@ -36,6 +36,10 @@ def _restricted_env() -> dict[str, str]:
     return env
 
 
+def _unmeasured(env: dict[str, str]) -> dict[str, str]:
+    return {k: v for k, v in env.items() if k not in ("COVERAGE_PROCESS_CONFIG", "COVERAGE_CORE")}
+
+
 RUN = """
 import json, math, numpy as np
 from mrtm.reference_impl.config import SimConfig
@@ -75,13 +79,15 @@ def test_same_bits_with_numpys_cpu_features_restricted_and_unrestricted() -> Non
 def test_world_and_engine_suites_pass_with_numpys_cpu_features_restricted() -> None:
     proc = subprocess.run(
         [
-            sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-            "tests/test_world.py",
+            # one process, unmeasured: the outer run measures these modules already
+            sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-n", "0",
+            "--no-cov", "tests/test_world.py",
             "tests/test_engine.py::test_engine_equals_model_on_paper_world",
             "tests/test_engine.py::test_engine_equals_model_for_the_alternatives",
             "tests/test_engine.py::test_engine_equals_model_with_imposed_link_schedule",
         ],
-        cwd=ROOT, env=_restricted_env(), capture_output=True, text=True, timeout=900,
+        cwd=ROOT, env=_unmeasured(_restricted_env()), capture_output=True, text=True,
+        timeout=900,
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-3000:]
     assert " passed" in proc.stdout and "failed" not in proc.stdout
