@@ -120,7 +120,9 @@ def test_the_pair_scenario_is_exhausted_with_the_pinned_state_count(profile):
 
 
 @pytest.mark.parametrize("profile, expiration", [("printed", "default"), ("authors", None)])
-def test_a_permanent_deadlock_is_a_lasso_that_replays_and_exports(tmp_path, profile, expiration):
+def test_a_permanent_deadlock_is_a_lasso_that_replays_and_exports(
+    tmp_path, capsys, profile, expiration
+):
     from mrtm.model import Model
     from mrtm.properties import check, replay_violation
     from mrtm.traces.format import load_trace, write_trace
@@ -149,6 +151,11 @@ def test_a_permanent_deadlock_is_a_lasso_that_replays_and_exports(tmp_path, prof
     assert trace.loop == ce.loop
     doc = to_itf(trace, states)
     assert doc["loop"] == ce.loop and itf_problems(doc) == []
+    from mrtm.cli import main
+
+    assert main(["replay", str(tmp_path / "lasso.json"), "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert f"lasso: actions {ce.loop}..{len(ce.actions) - 1} repeat forever" in out
 
 
 def ce_scenario(ce, search):

@@ -288,6 +288,12 @@ def run_replay(args: argparse.Namespace) -> int:
         print(rep.summary())
     for note in rep.notes:
         print(f"note: {note}")
+    if trace.loop is not None:
+        print(
+            f"lasso: actions {trace.loop}..{len(trace.actions) - 1} repeat forever (the state "
+            f"after the last equals the state before action {trace.loop}, up to the time "
+            "abstraction)"
+        )
     if rep.physical is not None:
         print("reproduced physically: " + "; ".join(rep.physical["reproduced"]))
         print("decided by the simulator: " + "; ".join(rep.physical["not_reproduced"]))
