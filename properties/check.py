@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from importlib import resources
 from typing import Any, Literal
@@ -40,7 +40,7 @@ from mrtm.model import (
 from . import z3bmc, z3checks
 from .catalog import ALGEBRA, CATALOG, CLAUSES, WITNESSES, get_property
 from .clauses import clause_results
-from .explore import Found, Graph, abstract_key, bfs, find_lasso, waiting
+from .explore import Found, Graph, abstract_key, bfs, find_lasso, stably_disagreeing, waiting
 from .hyp import search as hyp_search
 from .iteration import IterationModel, Scenario, distance_table
 from .iteration import flatten as _flatten
@@ -387,11 +387,11 @@ def check(
             stop_when=None if search.exhaustive else done,
             graph=graph,
         )
-        if graph is not None and res.exhausted and "no_permanent_deadlock" in run_props:
-            lasso = _deadlock_lasso(im, graph, run_props, reach, threshold)
-            if lasso is not None:  # a lasso is the proof of "permanent": it wins
+        if graph is not None and res.exhausted:
+            # a lasso is the proof of "forever": it wins over a bounded-window run
+            for name, lasso in _lassos(im, graph, run_props, threshold).items():
                 how = f"lasso in the exhausted {sc.name} space ({lasso.depth} iterations)"
-                found["no_permanent_deadlock"] = (lasso, sc.params, how, threshold)
+                found[name] = (lasso, sc.params, how, threshold)
         obs.merge(res.obs)
         explored.append(
             {
@@ -518,28 +518,39 @@ def check(
 Hit = tuple[Found, Params, str, int]
 
 
-def _deadlock_lasso(
-    im: IterationModel, graph: Graph, run_props: list[str], reach: list[str], threshold: int
-) -> Found | None:
-    """A run on which some robot waits forever under the deadlock condition (a cycle of
-    the exhausted graph on which its wait never resets), unrolled until the bounded
-    monitor sees it too, so that the trace replays as a violation."""
+def _lassos(im: IterationModel, graph: Graph, props: list[str], threshold: int) -> dict[str, Found]:
+    """The liveness properties of ``props`` broken forever, as lassos of the exhausted
+    graph (:func:`explore.find_lasso`), each unrolled until the bounded monitor sees it
+    too, so that the trace replays as a violation.
+
+    ``no_permanent_deadlock``: a cycle on which one robot waits, IDLE under the deadlock
+    condition, through every iteration.  ``eventual_consistency``: a cycle on which the
+    links stay the same connected graph and some schedule disagrees with an owner,
+    through every iteration.
+    """
     n = im.model.params.n_robots
-    for i in range(n):
-        lasso = find_lasso(graph, lambda k, i=i: waiting(k, i))
+    goals: list[tuple[str, Callable[[Any], bool]]] = []
+    if "no_permanent_deadlock" in props:
+        goals += [("no_permanent_deadlock", lambda k, i=i: waiting(k, i)) for i in range(n)]
+    if "eventual_consistency" in props:
+        goals.append(("eventual_consistency", lambda k: stably_disagreeing(k, n)))
+    out: dict[str, Found] = {}
+    for name, holds in goals:
+        if name in out:
+            continue
+        lasso = find_lasso(graph, holds)
         if lasso is None:
             continue
-        for repeat in range(1, deadlock_bound(threshold) + 3):
-            actions = _flatten(im, lasso.initial, [*lasso.prefix, *lasso.cycle * repeat])
-            mon = Monitor(im.model, ["no_permanent_deadlock"], [], threshold=threshold)
-            first = run_monitor(mon, lasso.initial, actions).get("no_permanent_deadlock")
+        for repeat in range(1, deadlock_bound(threshold) + n + 3):
+            envs = [*lasso.prefix, *lasso.cycle * repeat]
+            actions = _flatten(im, lasso.initial, envs)
+            mon = Monitor(im.model, [name], [], threshold=threshold)
+            first = run_monitor(mon, lasso.initial, actions).get(name)
             if first is not None:
-                loop = len(_flatten(im, lasso.initial, [*lasso.prefix, *lasso.cycle * (repeat - 1)]))
-                depth = len(lasso.prefix) + repeat * len(lasso.cycle)
-                return Found(
-                    "no_permanent_deadlock", lasso.initial, tuple(actions), first, depth, loop
-                )
-    return None
+                loop = len(_flatten(im, lasso.initial, envs[: len(envs) - len(lasso.cycle)]))
+                out[name] = Found(name, lasso.initial, tuple(actions), first, len(envs), loop)
+                break
+    return out
 
 
 def _keep_shortest(

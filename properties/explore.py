@@ -139,6 +139,16 @@ def waiting(key: Hashable, robot: int) -> bool:
     return bool(key[1][1][robot] >= 1)  # type: ignore[index]
 
 
+def stably_disagreeing(key: Hashable, n: int) -> bool:
+    """Under :func:`abstract_key`: did the links stay one connected graph through the
+    iteration that ended here (the monitor's stable window is running), while some
+    robot believes another's task to be what it is not (``monitors.agree`` fails)?"""
+    robots, ghost = key  # type: ignore[misc]
+    if ghost[3] < 1:  # the stable window (capped count of stable iterations)
+        return False
+    return any(robots[h][0][m][0] != robots[m][0][m][0] for h in range(n) for m in range(n))
+
+
 def bfs(
     model: Any,
     monitor: Monitor,

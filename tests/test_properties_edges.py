@@ -201,9 +201,11 @@ def test_printed_stale_resurrection_is_vacuous_because_expiry_never_fires(small_
 def test_a_rule_that_never_propagates_news_breaks_eventual_consistency() -> None:
     deaf = _profile("deaf", merge=_deaf)
     v = check(deaf, properties=["eventual_consistency"]).verdict("eventual_consistency")
-    assert v.verdict == "violated" and v.method.startswith("BFS pair")
+    # a lasso: the links stay up and the schedules disagree forever
+    assert v.verdict == "violated" and v.method.startswith("lasso in the exhausted pair space")
     ce = v.counterexample
     assert ce is not None and isinstance(ce.actions[ce.step], Tick)  # sampled at iteration ends
+    assert ce.loop is not None and ce.step < len(ce.actions)
     assert replay_violation(ce, deaf) == ce.step
 
 

@@ -248,7 +248,8 @@ def test_deleting_mandated_steps_gives_no_protocol_run(deaf_trace: Trace) -> Non
     Drain and Heartbeat steps.  It still "violates" under the deaf rule, but it is no
     run of the protocol, and the check above says so."""
     profile = trace_profile(deaf_trace, DEAF)
-    keep = [a for a in deaf_trace.actions if not isinstance(a, Expire | Drain | Heartbeat)]
+    upto = deaf_trace.actions[: deaf_trace.step + 1]  # (a lasso goes on past its violation)
+    keep = [a for a in upto if not isinstance(a, Expire | Drain | Heartbeat)]
     short = with_actions(deaf_trace, profile, keep, len(keep) - 1)
     assert replay(short, rule=DEAF).reproduced
     assert not rederives(short, profile)

@@ -206,7 +206,12 @@ def write_trace(
 def with_actions(
     trace: Trace, profile: Profile, actions: Sequence[Action], step: int, **changes: Any
 ) -> Trace:
-    """A copy of ``trace`` with other actions (digests recomputed in the model)."""
+    """A copy of ``trace`` with other actions (digests recomputed in the model).
+
+    Other actions are no longer the lasso the trace may have been: its ``loop`` is
+    dropped unless given again.
+    """
+    changes.setdefault("loop", None)
     model = Model(changes.get("params", trace.params), profile)
     digests = tuple(digests_of(model, changes.get("initial", trace.initial), actions))
     return replace(trace, actions=tuple(actions), digests=digests, step=step, **changes)
