@@ -216,7 +216,7 @@ def bfs(
                     res.found[name] = Found(name, init, tuple(actions), offset + idx, depth)
                 k2 = key(state, g2)
                 if graph is not None:
-                    graph.record(k, env, k2, parents)
+                    graph.edges.setdefault(k, []).append((env, k2))
                 if k2 not in parents:
                     parents[k2] = (k, env, state)
                     nxt.append((state, g2, k2))
@@ -243,9 +243,6 @@ class Graph:
 
     edges: dict[Hashable, list[tuple[Any, Hashable]]] = field(default_factory=dict)
     parents: dict[Hashable, tuple[Hashable | None, Any, State]] = field(default_factory=dict)
-
-    def record(self, k: Hashable, env: Any, k2: Hashable, parents: dict[Hashable, Any]) -> None:
-        self.edges.setdefault(k, []).append((env, k2))
 
 
 @dataclass(frozen=True)
