@@ -60,7 +60,7 @@ from mrtm.model.codegen import (
 )
 from mrtm.model.receipt import target_place
 
-from . import engine, llvmgen, physics
+from . import engine, llvmgen, physics, statespace
 
 #: Bumped whenever the generated code's shape changes, so old cache entries are not reused.
 GENERATOR_VERSION = 1
@@ -201,7 +201,7 @@ def _fingerprint() -> str:
     from mrtm.model import codegen
 
     h = hashlib.sha256()
-    for mod in (codegen, llvmgen, engine, physics):
+    for mod in (codegen, llvmgen, engine, physics, statespace):
         h.update(Path(str(mod.__file__)).read_bytes())
     return h.hexdigest()[:16]
 
@@ -292,8 +292,9 @@ _LOADED: dict[str, Kernels] = {}
 _LOCK = threading.Lock()
 
 
-def _bind_loop(module: types.ModuleType, path: Path) -> Any:
-    """:func:`engine.run` compiled against this module's kernels, cached beside it.
+def _bind_loop(module: types.ModuleType, path: Path, loop: Any = None, name: str = "run") -> Any:
+    """``loop`` (default :func:`engine.run`) compiled against this module's kernels,
+    cached beside it.
 
     The loop's code object is rebound to the module's globals and its file name set
     to the generated file, so that numba keys its cache on that file (whose header
@@ -302,15 +303,16 @@ def _bind_loop(module: types.ModuleType, path: Path) -> Any:
     """
     from numba import njit
 
-    loop = engine.run
+    loop = engine.run if loop is None else loop
+    home = sys.modules[loop.__module__].__dict__
     namespace = module.__dict__
-    for name in loop.__code__.co_names:
-        if name not in namespace and name in engine.__dict__:
-            namespace[name] = engine.__dict__[name]
+    for key in loop.__code__.co_names:
+        if key not in namespace and key in home:
+            namespace[key] = home[key]
     code = loop.__code__.replace(co_filename=str(path))
-    fn = types.FunctionType(code, namespace, "run", loop.__defaults__)
+    fn = types.FunctionType(code, namespace, name, loop.__defaults__)
     fn.__module__ = module.__name__
-    fn.__qualname__ = "run"
+    fn.__qualname__ = name
     return njit(cache=True)(fn)
 
 
@@ -409,4 +411,21 @@ def compile_profile(profile: Profile, params: Params) -> Kernels:
             )
             _LOADED[rules.__name__] = found
         _BY_RULE[key] = found
+        return found
+
+
+_EXPLORERS: dict[str, Any] = {}
+
+
+def compile_explorer(profile: Profile, params: Params) -> Any:
+    """:func:`statespace.successors` compiled against ``profile``'s kernels (once per
+    rule module, cached beside it like the engine's loop)."""
+    kern = compile_profile(profile, params)
+    with _LOCK:
+        found = _EXPLORERS.get(kern.digest)
+        if found is None:
+            module = sys.modules[kern.digest]
+            found = _EXPLORERS[kern.digest] = _bind_loop(
+                module, kern.path, statespace.successors, "successors"
+            )
         return found

@@ -1,0 +1,147 @@
+"""The compiled state-space explorer equals the Python explorer, state for state.
+
+:func:`mrtm.reference_impl.statespace.explore_space` steps the kernels derived from
+the model; :class:`mrtm.properties.iteration.IterationModel` steps the model itself.
+Under the same time abstraction (:func:`mrtm.properties.explore.abstract_key`), the
+two breadth-first searches must find the same states, level by level, through the
+same number of transitions, and every path the compiled search records must replay
+in the model to the state it claims.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from mrtm.model import Params
+from mrtm.model.rules import PROFILES
+from mrtm.properties.explore import abstract_key
+from mrtm.properties.iteration import Env, IterationModel, Scenario, distance_table
+from mrtm.properties.monitors import Ghost
+from mrtm.reference_impl.statespace import MAX_ROBOTS, explore_space
+
+
+def _params(n: int, threshold: int | None, **kw: float) -> Params:
+    kw.setdefault("alpha", 0.0)
+    kw.setdefault("gamma", 0.0)
+    return Params(n_robots=n, n_treasures=1, n_chargers=1, expiration=threshold, **kw)
+
+
+def _rows(n: int) -> tuple[tuple[tuple[int, float], ...], ...]:
+    return distance_table(n, [[1.0], [0.5], [1.0], [0.75]][:n])
+
+
+def python_space(profile: str, n: int, threshold: int, max_depth: int | None):
+    """The Python explorer, monitor-free: (keys in discovery order, levels, transitions)."""
+    sc = Scenario("t", _params(n, threshold), _rows(n))
+    im = IterationModel.of(PROFILES[profile], sc)
+    key = abstract_key(threshold, 0, 0)
+    ghost = Ghost(idle_wait=(0,) * n, busy=(False,) * n)
+    s0 = im.init_states()[0]
+    order = [key(s0, ghost)[0]]
+    seen = set(order)
+    frontier, levels, transitions, depth = [s0], [1], 0, 0
+    while frontier and (max_depth is None or depth < max_depth):
+        depth += 1
+        nxt = []
+        for s in frontier:
+            for env in im.actions(s):
+                transitions += 1
+                t = im.next_state(s, env)
+                k = key(t, ghost)[0]
+                if k not in seen:
+                    seen.add(k)
+                    order.append(k)
+                    nxt.append(t)
+        frontier = nxt
+        levels.append(len(order))
+    return order, tuple(levels), transitions, im
+
+
+def compiled(profile: str, n: int, threshold: int, **kw):
+    return explore_space(PROFILES[profile], _params(n, threshold), _rows(n), **kw)
+
+
+@pytest.mark.parametrize(
+    ("profile", "n", "threshold", "depth"),
+    [("sound", 2, 1, None), ("printed", 2, 1, None), ("sound", 3, 1, 2), ("sound", 2, 2, None)],
+)
+def test_same_states_levels_and_transitions(profile, n, threshold, depth):
+    order, levels, transitions, _ = python_space(profile, n, threshold, depth)
+    sp = compiled(profile, n, threshold, max_depth=depth)
+    assert sp.levels == levels
+    assert sp.transitions == transitions
+    assert sp.states == len(order)
+    # the same states in the same order (the environment choices are taken alike)
+    assert [sp.key(i) for i in range(sp.states)] == order
+    assert sp.exhausted == (depth is None)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("profile", sorted(PROFILES))
+@pytest.mark.parametrize(("n", "threshold", "depth"), [(2, 1, None), (2, 2, None), (3, 2, 2)])
+def test_same_states_every_profile(profile, n, threshold, depth):
+    order, levels, transitions, _ = python_space(profile, n, threshold, depth)
+    sp = compiled(profile, n, threshold, max_depth=depth)
+    assert (sp.levels, sp.transitions) == (levels, transitions)
+    assert [sp.key(i) for i in range(sp.states)] == order
+
+
+def test_paths_replay_in_the_model():
+    sp = compiled("sound", 3, 1, max_depth=3)
+    _, _, _, im = python_space("sound", 3, 1, 0)
+    key = abstract_key(1, 0, 0)
+    ghost = Ghost(idle_wait=(0,) * 3, busy=(False,) * 3)
+    for index in range(0, sp.states, max(1, sp.states // 40)):
+        s = im.init_states()[0]
+        for e in sp.path(index):
+            silence = frozenset() if e.silence is None else frozenset({e.silence})
+            s = im.next_state(s, Env(e.links, e.arrivals, silence))
+        assert key(s, ghost)[0] == sp.key(index)
+
+
+def test_trio_exhausts_and_is_deterministic():
+    a = compiled("sound", 3, 1)
+    b = compiled("sound", 3, 1)
+    assert a.exhausted and not a.capped
+    assert a.levels[-1] == a.levels[-2] == a.states
+    assert (a.rows == b.rows).all() and a.transitions == b.transitions
+
+
+def test_edges_cover_every_transition():
+    sp = compiled("sound", 2, 1, edges=True)
+    assert sp.edges is not None
+    src, env, dst = sp.edges
+    assert len(src) == sp.transitions
+    assert set(range(1, sp.states)) <= set(dst.tolist())
+    assert (src < sp.states).all() and (dst < sp.states).all()
+    # every first discovery is one of the recorded edges
+    recorded = set(zip(src.tolist(), env.tolist(), dst.tolist(), strict=True))
+    for i in range(1, sp.states):
+        assert (int(sp.parent[i]), int(sp.via[i]), i) in recorded
+
+
+def test_state_budget_caps_the_search():
+    sp = compiled("sound", 3, 1, max_states=500)
+    assert sp.capped and not sp.exhausted
+    assert 500 < sp.states < 500 + 200  # stops before expanding once over budget
+
+
+def test_ctrl_c_keeps_what_was_found():
+    calls = []
+
+    def progress(states: int, depth: int) -> None:
+        calls.append(states)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+
+    sp = compiled("sound", 3, 1, progress=progress)
+    assert sp.capped and not sp.exhausted
+    assert sp.states >= calls[-1]
+
+
+def test_refuses_what_it_cannot_explore():
+    with pytest.raises(ValueError, match="1 to 4 robots"):
+        explore_space(PROFILES["sound"], _params(MAX_ROBOTS + 1, 1))
+    drain = _params(2, 1, alpha=0.01, gamma=0.02)
+    with pytest.raises(ValueError, match="unbounded"):
+        explore_space(PROFILES["sound"], drain, _rows(2), max_floats=8)
