@@ -237,6 +237,36 @@ def bfs(
     return res
 
 
+def reachable(
+    model: Any, key: Callable[[State], Hashable], max_depth: int | None = None
+) -> tuple[list[Hashable], tuple[int, ...], int]:
+    """The model's own reachable states, without monitors, breadth first:
+    ``(keys in discovery order, distinct states up to each depth, transitions)``.
+
+    The reference the compiled explorer
+    (:func:`mrtm.reference_impl.statespace.explore_space`) is checked against.
+    """
+    s0 = model.init_states()[0]
+    order = [key(s0)]
+    seen = set(order)
+    frontier, levels, transitions, depth = [s0], [1], 0, 0
+    while frontier and (max_depth is None or depth < max_depth):
+        depth += 1
+        nxt = []
+        for s in frontier:
+            for env in model.actions(s):
+                transitions += 1
+                t = model.next_state(s, env)
+                k = key(t)
+                if k not in seen:
+                    seen.add(k)
+                    order.append(k)
+                    nxt.append(t)
+        frontier = nxt
+        levels.append(len(order))
+    return order, tuple(levels), transitions
+
+
 @dataclass
 class Graph:
     """The transition graph of a search (keys, environment choices), for liveness."""

@@ -110,6 +110,140 @@ def register(sub: Any) -> None:
     s.add_argument("--frames", type=int_in(1, 1000), default=50, help="frames of a GIF (50)")
     s.add_argument("--json", help="write the metrics as JSON ('-': standard output)")
     s.set_defaults(func=cmd_simulate)
+    _register_space(sub)
+
+
+def _register_space(sub: Any) -> None:
+    p = sub.add_parser(
+        "space",
+        help="count every reachable state of a small scenario (compiled, exhaustive)",
+        description="Every state of a small scenario (robots, 1+ treasures and chargers, no "
+        "drain, distances from a table) reachable under every environment choice (links, "
+        "arrivals, one robot falling silent for good), breadth first, with the rule's "
+        "compiled kernels and the checker's exact time abstraction.  Prints the distinct "
+        "states per depth, the transitions and whether the space was exhausted.  Budgets "
+        "are counts; Ctrl-C stops and reports what was found.  " + EXIT_CODES,
+    )
+    p.add_argument("--profile", default="sound", help=f"one of {profile_names()}")
+    p.add_argument("--rule", help="a user's rule module:attr (a Profile or MergeRule)")
+    p.add_argument(
+        "--robots", type=int_in(1, SPACE_ROBOTS), default=3, help="robots (3; at most 4)"
+    )
+    p.add_argument("--treasures", type=int_in(1, 3), default=1, help="treasures (1)")
+    p.add_argument("--chargers", type=int_in(1, 2), default=1, help="chargers (1)")
+    p.add_argument(
+        "--threshold", type=_space_threshold, default=1,
+        help="expiration threshold, 0..50 or 'off' (1)",
+    )  # fmt: skip
+    p.add_argument(
+        "--distances", type=_distances, default=SPACE_DISTANCES,
+        help="robot i's distance to every treasure, comma-separated (1,0.5,1,0.75)",
+    )  # fmt: skip
+    p.add_argument(
+        "--max-silent", type=int_in(0, SPACE_ROBOTS), default=1,
+        help="robots that may fall silent for good (1)",
+    )  # fmt: skip
+    p.add_argument(
+        "--max-states", type=int_in(1, 200_000_000), default=20_000_000,
+        help="stop expanding once this many states are known (20,000,000)",
+    )  # fmt: skip
+    p.add_argument("--max-depth", type=int_in(0, 10_000), help="iterations (default: exhaust)")
+    p.add_argument("--json", help="also write the result as JSON here ('-': standard output)")
+    p.set_defaults(func=cmd_space)
+
+
+#: The default distances of ``mrtm space`` (the checker's trio: robot 1 is closest).
+SPACE_DISTANCES = (1.0, 0.5, 1.0, 0.75)
+SPACE_ROBOTS = 4
+
+
+def _space_threshold(text: str) -> int | None:
+    if text in ("off", "none"):
+        return None
+    return int_in(0, 50)(text)
+
+
+def _distances(text: str) -> tuple[float, ...]:
+    out = []
+    for part in text.split(","):
+        value = positive_float(part.strip())
+        out.append(value)
+    return tuple(out)
+
+
+def cmd_space(args: argparse.Namespace) -> int:
+    from mrtm.model import Params, get_profile
+
+    from .statespace import explore_space
+
+    label, rule = _rule(args)
+    profile = rule if rule is not None else get_profile(args.profile)
+    n = args.robots
+    if len(args.distances) < n:
+        raise ConfigError(f"--distances gives {len(args.distances)} values for {n} robots")
+    if args.max_silent > n:
+        raise ConfigError(f"--max-silent {args.max_silent} exceeds --robots {n}")
+    params = Params(
+        n_robots=n, n_treasures=args.treasures, n_chargers=args.chargers,
+        expiration=args.threshold, alpha=0.0, gamma=0.0,
+    )  # fmt: skip
+    table = tuple(tuple((t, args.distances[i]) for t in range(args.treasures)) for i in range(n))
+    json_out = output_file(args.json, "--json")
+    say = sys.stderr if args.json == STDOUT else sys.stdout
+    bar = Progress(f"exploring {label}")
+    budget = args.max_states
+
+    def progress(states: int, depth: int) -> None:
+        bar(min(states, budget), budget)
+
+    try:
+        space = explore_space(
+            profile, params, table, max_silent=args.max_silent,
+            horizon=args.threshold or 0, max_states=budget, max_depth=args.max_depth,
+            progress=progress,
+        )  # fmt: skip
+    except UncompilableRule as exc:
+        raise _uncompilable(exc, label) from None
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    if bar.enabled:
+        bar(budget, budget)
+    verdict = (
+        "exhausted" if space.exhausted else "interrupted (what was found is counted)"
+        if space.interrupted else "stopped by --max-states" if space.capped
+        else f"not exhausted at depth {space.depth}"
+    )  # fmt: skip
+    rate = space.states / space.seconds if space.seconds > 0 else float("inf")
+    print(
+        f"{label}: {space.states:,} states, {space.transitions:,} transitions, depth "
+        f"{space.depth}, {verdict} ({space.seconds:.2f} s, {rate:,.0f} states/s)",
+        file=say,
+    )
+    print("states by depth: " + " ".join(str(x) for x in space.levels), file=say)
+    if args.json == STDOUT or json_out is not None:
+        write_json(
+            args.json,
+            {
+                "rule": label,
+                "params": {"n_robots": n, "n_treasures": args.treasures,
+                           "n_chargers": args.chargers, "expiration": args.threshold},
+                "distances": list(args.distances[:n]),
+                "max_silent": args.max_silent,
+                "states": space.states,
+                "transitions": space.transitions,
+                "depth": space.depth,
+                "levels": list(space.levels),
+                "exhausted": space.exhausted,
+                "capped": space.capped,
+                "interrupted": space.interrupted,
+                "seconds": round(space.seconds, 4),
+            },
+        )  # fmt: skip
+    return EXIT_INTERRUPTED_SPACE if space.interrupted else 0
+
+
+#: ``mrtm space`` interrupted by Ctrl-C: what was found is printed, the exit says so.
+EXIT_INTERRUPTED_SPACE = 130
 
 
 def _rule(args: argparse.Namespace) -> tuple[str, Any]:

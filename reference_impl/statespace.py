@@ -487,6 +487,7 @@ class Space:
     transitions: int
     exhausted: bool
     capped: bool  # the state budget stopped the search
+    interrupted: bool  # Ctrl-C stopped it
     floats: tuple[float, ...]  # the values the float codes stand for
     edges: tuple[np.ndarray, np.ndarray, np.ndarray] | None  # (src, env, dst)
     seconds: float
@@ -635,7 +636,12 @@ def explore_space(
     src, env, dst = np.empty(e0, np.int32), np.empty(e0, np.int64), np.empty(e0, np.int32)
     count, n_edges, transitions, head, depth = 1, 0, 0, 0, 0
     levels = [1]
-    exhausted = capped = False
+    exhausted = capped = interrupted = False
+    # compile (or load) both functions on an empty range first: seconds are search time
+    succ(states, 0, 0, n, cap, threshold, pa, pb, index, sub_index, dist, fvals, nf, leaves,
+         leaf_ok, leaf_arr)  # fmt: skip
+    _insert(n, 0, 0, max_silent, pa, pb, masks, leaves, leaf_ok, leaf_arr, states, count,
+            parent, via, table, src, env, dst, n_edges, edges, transitions, max_states)  # fmt: skip
     t0 = time.perf_counter()
     try:
         while max_depth is None or depth < max_depth:
@@ -670,7 +676,7 @@ def explore_space(
                 exhausted = True
                 break
     except KeyboardInterrupt:
-        capped = True
+        interrupted = True
     return Space(
         n,
         cap,
@@ -682,6 +688,7 @@ def explore_space(
         transitions,
         exhausted,
         capped,
+        interrupted,
         tuple(float(x) for x in fvals[:nf]),
         (src[:n_edges].copy(), env[:n_edges].copy(), dst[:n_edges].copy()) if edges else None,
         time.perf_counter() - t0,

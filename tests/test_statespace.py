@@ -14,7 +14,7 @@ import pytest
 
 from mrtm.model import Params
 from mrtm.model.rules import PROFILES
-from mrtm.properties.explore import abstract_key
+from mrtm.properties.explore import abstract_key, reachable
 from mrtm.properties.iteration import Env, IterationModel, Scenario, distance_table
 from mrtm.properties.monitors import Ghost
 from mrtm.reference_impl.statespace import MAX_ROBOTS, explore_space
@@ -32,29 +32,11 @@ def _rows(n: int) -> tuple[tuple[tuple[int, float], ...], ...]:
 
 def python_space(profile: str, n: int, threshold: int, max_depth: int | None):
     """The Python explorer, monitor-free: (keys in discovery order, levels, transitions)."""
-    sc = Scenario("t", _params(n, threshold), _rows(n))
-    im = IterationModel.of(PROFILES[profile], sc)
-    key = abstract_key(threshold, 0, 0)
+    im = IterationModel.of(PROFILES[profile], Scenario("t", _params(n, threshold), _rows(n)))
+    abstract = abstract_key(threshold, 0, 0)
     ghost = Ghost(idle_wait=(0,) * n, busy=(False,) * n)
-    s0 = im.init_states()[0]
-    order = [key(s0, ghost)[0]]
-    seen = set(order)
-    frontier, levels, transitions, depth = [s0], [1], 0, 0
-    while frontier and (max_depth is None or depth < max_depth):
-        depth += 1
-        nxt = []
-        for s in frontier:
-            for env in im.actions(s):
-                transitions += 1
-                t = im.next_state(s, env)
-                k = key(t, ghost)[0]
-                if k not in seen:
-                    seen.add(k)
-                    order.append(k)
-                    nxt.append(t)
-        frontier = nxt
-        levels.append(len(order))
-    return order, tuple(levels), transitions, im
+    order, levels, transitions = reachable(im, lambda s: abstract(s, ghost)[0], max_depth)
+    return order, levels, transitions, im
 
 
 def compiled(profile: str, n: int, threshold: int, **kw):
@@ -135,7 +117,7 @@ def test_ctrl_c_keeps_what_was_found():
             raise KeyboardInterrupt
 
     sp = compiled("sound", 3, 1, progress=progress)
-    assert sp.capped and not sp.exhausted
+    assert sp.interrupted and not sp.exhausted and not sp.capped
     assert sp.states >= calls[-1]
 
 
