@@ -10,7 +10,8 @@ exhaust).  Both count the same states and transitions (``tests/test_statespace.p
 the ratio is taken on the same work: the compiled explorer to the Python depth.
 Then n = 4, tried within --quad-cap states.
 
-    python benchmarks/bench_statespace.py [--repeat 3] [--python-depth 3] [--quad-cap 2000000]
+    python benchmarks/bench_statespace.py [--repeat 3] [--python-depth 3] [--cap 3000000]
+        [--quad-cap 2000000] [--profiles sound,printed]
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--python-depth", type=int, default=3)
     ap.add_argument("--quad-cap", type=int, default=2_000_000)
+    ap.add_argument("--cap", type=int, default=3_000_000, help="state budget per space")
     ap.add_argument("--profiles", default=",".join(sorted(PROFILES)))
     args = ap.parse_args()
     print(
@@ -70,7 +72,7 @@ def main() -> None:
     for profile in args.profiles.split(","):
         for n in (2, 3):
             for thr in (1, 2):
-                sp, secs = compiled(profile, n, thr, args.repeat, max_states=20_000_000)
+                sp, secs = compiled(profile, n, thr, args.repeat, max_states=args.cap)
                 depth = None if n == 2 else args.python_depth
                 states, trans, pdepth, psecs = python(profile, n, thr, depth)
                 if depth is None:

@@ -36,11 +36,21 @@ from mrtm.model import (
     resolve_rule,
     state_digest,
 )
+from mrtm.model.rules import PROFILES
 
 from . import z3bmc, z3checks
 from .catalog import ALGEBRA, CATALOG, CLAUSES, WITNESSES, get_property
 from .clauses import clause_results
-from .explore import Found, Graph, abstract_key, bfs, find_lasso, stably_disagreeing, waiting
+from .explore import (
+    Found,
+    Graph,
+    abstract_key,
+    bfs,
+    class_member,
+    find_lasso,
+    stably_disagreeing,
+    waiting,
+)
 from .hyp import search as hyp_search
 from .iteration import IterationModel, Scenario, distance_table
 from .iteration import flatten as _flatten
@@ -316,6 +326,7 @@ def check(
     """
     t_start = time.perf_counter()
     profile = resolve_target(target)
+    builtin = any(profile is p for p in PROFILES.values())
     names = list(CATALOG) if properties is None else list(properties)
     for name in names:
         get_property(name)
@@ -386,26 +397,43 @@ def check(
             # lasso needs the whole graph
             stop_when=None if search.exhaustive else done,
             graph=graph,
+            # a rule that is not built in: every transition is also taken from another
+            # member of its state's class, so the abstraction is checked exact for this
+            # very rule (the built-ins' exactness is tests/test_exhaustive.py's)
+            member=(lambda s, g, cap=search.horizon + 1: class_member(s, g, cap))
+            if search.exhaustive and not builtin
+            else None,
         )
+        exact = res.inexact is None
         if graph is not None and res.exhausted:
             # a lasso is the proof of "forever": it wins over a bounded-window run
             for name, lasso in _lassos(im, graph, run_props, threshold).items():
                 how = f"lasso in the exhausted {sc.name} space ({lasso.depth} iterations)"
                 found[name] = (lasso, sc.params, how, threshold)
         obs.merge(res.obs)
-        explored.append(
-            {
-                "scenario": sc.name,
-                "states": res.states,
-                "transitions": res.transitions,
-                "depth": res.depth,
-                "exhausted": res.exhausted,
-                "seconds": round(res.seconds, 3),
-            }
-        )
+        entry: dict[str, Any] = {
+            "scenario": sc.name,
+            "states": res.states,
+            "transitions": res.transitions,
+            "depth": res.depth,
+            "exhausted": res.exhausted and exact,
+            "seconds": round(res.seconds, 3),
+        }
+        if search.exhaustive:
+            entry["exact"] = exact
+            entry["exact_by"] = "the test suite (a built-in rule)" if builtin else "this run"
+        explored.append(entry)
         if res.capped:
             capped.append(f"BFS {sc.name}")
-        how = "exhausted" if res.exhausted else f"to depth {res.depth}"
+        how = "exhausted" if res.exhausted and exact else f"to depth {res.depth}"
+        if not exact:
+            assert res.inexact is not None
+            bad_state, bad_env = res.inexact
+            how += (
+                f" (the time abstraction is not exact for this rule: two states it merges, "
+                f"at clock {bad_state.clock}, step apart under {bad_env}; the search counts "
+                "as bounded)"
+            )
         notes.append(f"BFS {sc.name} (n={sc.params.n_robots}): {how}, {res.states} states")
         for name, f in res.found.items():
             _keep_shortest(found, name, f, sc.params, f"BFS {sc.name}, depth {f.depth}", threshold)

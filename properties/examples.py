@@ -21,6 +21,7 @@ from typing import Any
 from mrtm.model import (
     EXPIRY_RULES,
     MERGE_RULES,
+    ExpiryRule,
     MergeRule,
     Ops,
     Profile,
@@ -65,3 +66,19 @@ farther_keeps = Profile(
 
 #: A correct user rule: the built-in sound merge under another name.
 sound_copy = MergeRule("sound_copy", MERGE_RULES["sound"].merge, "The sound merge, as a user rule.")
+
+
+def _expire_after_four(ops: Ops, r: Any, now: Any, threshold: int) -> Any:
+    # BUG for the checker: a fixed threshold of 4 iterations, whatever the configured
+    # one: the time abstraction (ages ranked beyond the configured threshold + 1)
+    # merges states this rule tells apart, and ``mrtm check`` must say so.
+    return EXPIRY_RULES["sound"].expire(ops, r, now, 4)
+
+
+#: An expiry rule that reads ages beyond the configured threshold (sound merge).
+fixed_four = Profile(
+    "fixed_four",
+    ExpiryRule("fixed_four", _expire_after_four, "sound expiry with a fixed threshold of 4"),
+    MERGE_RULES["sound"],
+    "Sound merge; expiry after 4 iterations whatever the threshold (inexact abstraction).",
+)

@@ -20,6 +20,8 @@ was seen).
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import time
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
@@ -58,6 +60,9 @@ class SearchResult:
     transitions: int = 0  # (state, environment choice) pairs expanded
     exhausted: bool = False  # no new state at the last level: the space is covered
     capped: bool = False  # the wall-clock cap stopped the search before its budget
+    # the first (state, environment choice) at which another member of the state's
+    # class stepped to another key or other violations: the abstraction is not exact
+    inexact: tuple[State, Any] | None = None
     seconds: float = 0.0
     obs: Observations = field(default_factory=Observations)
 
@@ -75,7 +80,9 @@ def _key(state: State, ghost: Ghost) -> Hashable:
     return (State(state.robots, state.clock, ()), ghost)
 
 
-def abstract_key(threshold: int, wait_cap: int, window_cap: int) -> Callable[[State, Ghost], Hashable]:
+def abstract_key(
+    threshold: int, wait_cap: int, window_cap: int
+) -> Callable[[State, Ghost], Hashable]:
     """A key under which states the rules and monitors cannot tell apart coincide.
 
     Timestamps become ages ``clock - ts``; ages above ``threshold + 1`` are replaced
@@ -133,6 +140,40 @@ def abstract_key(threshold: int, wait_cap: int, window_cap: int) -> Callable[[St
     return key
 
 
+def class_member(
+    state: State, ghost: Ghost, cap: int, shift: int = 5, stretch: int = 3
+) -> tuple[State, Ghost]:
+    """Another member of ``state``'s class under :func:`abstract_key` (ages above
+    ``cap`` are ranked): ages beyond ``cap`` spread ``stretch`` apart and, once the age
+    of ``NO_TIME`` (an absolute time) is beyond ``cap`` too, the clock shifted by
+    ``shift``.  An exact abstraction steps both to one key."""
+    clock = state.clock
+    ages = {clock - r.timestamp for rs in state.robots for r in rs.schedule}
+    ages |= {clock - ts for _, _, ts in ghost.retired}
+    rank = {a: k for k, a in enumerate(sorted(a for a in ages if a > cap))}
+    # (with no age beyond cap there is nothing to stretch; otherwise the shift keeps
+    # every stretched time above NO_TIME)
+    shift = shift + stretch * (len(rank) + 1) if clock - NO_TIME > cap else 0
+
+    def ts(t: int) -> int:
+        if t == NO_TIME:  # an absolute time: it does not move
+            return t
+        a = clock - t
+        return t + shift - (stretch * (rank[a] + 1) if a > cap else 0)
+
+    robots = tuple(
+        dataclasses.replace(
+            rs,
+            schedule=type(rs.schedule)(
+                tuple(dataclasses.replace(r, timestamp=ts(r.timestamp)) for r in rs.schedule)
+            ),
+        )
+        for rs in state.robots
+    )
+    retired = tuple((h, o, ts(t)) for h, o, t in ghost.retired)
+    return State(robots, clock + shift, state.links), dataclasses.replace(ghost, retired=retired)
+
+
 def waiting(key: Hashable, robot: int) -> bool:
     """Under :func:`abstract_key`: has ``robot`` waited, IDLE under the deadlock
     condition, through the iteration that ended in this state?"""
@@ -158,14 +199,21 @@ def bfs(
     key: Callable[[State, Ghost], Hashable] = _key,
     stop_when: Callable[[dict[str, Found]], bool] | None = None,
     graph: Graph | None = None,
+    member: Callable[[State, Ghost], tuple[State, Ghost]] | None = None,
 ) -> SearchResult:
     """Explore every path of up to ``max_depth`` steps (``None``: until exhausted), at
     most ``max_states`` distinct states; ``deadline`` (``time.perf_counter()``) caps it.
 
     ``graph``, if given, receives the explored transition graph (for :func:`find_lasso`).
+    ``member``, if given, maps a state to another member of its class under ``key``:
+    each expansion is repeated on it, and the first difference (successor key or
+    violations) is recorded in ``inexact`` (the check that the abstraction is exact
+    for this model, on every transition the search takes; it doubles the work).
     """
     t0 = time.perf_counter()
     res = SearchResult(obs=monitor.obs)
+    twin_monitor = copy.copy(monitor)  # the twins' observations are not the search's
+    twin_monitor.obs = Observations()
     parents: dict[Hashable, tuple[Hashable | None, Any, State]] = {}
     frontier: list[tuple[State, Ghost, Hashable]] = []
     for s in model.init_states():
@@ -197,16 +245,27 @@ def bfs(
             if time.perf_counter() > deadline:
                 stopped = res.capped = True
                 break
+            twin = member(s, g) if member is not None and res.inexact is None else None
             for env in model.actions(s):
                 res.transitions += 1
                 g2 = g
                 state = s
                 viol: list[tuple[str, int]] = []
+                every_bad: set[str] = set()
                 subs = _substeps(model, s, env)
                 for idx, (action, post) in enumerate(subs):
                     g2, bad = monitor.step(g2, state, action, post)
                     viol += [(b, idx) for b in bad if b not in res.found]
+                    every_bad.update(bad)
                     state = post
+                if twin is not None and res.inexact is None:
+                    tw_s, tw_g, tw_bad = twin[0], twin[1], set()
+                    for action, post in _substeps(model, twin[0], env):
+                        tw_g, bad = twin_monitor.step(tw_g, tw_s, action, post)
+                        tw_bad.update(bad)
+                        tw_s = post
+                    if key(tw_s, tw_g) != key(state, g2) or tw_bad != every_bad:
+                        res.inexact = (s, env)
                 for name, idx in viol:
                     if name in res.found:
                         continue

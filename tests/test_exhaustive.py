@@ -14,44 +14,14 @@ import time
 
 import pytest
 
-from mrtm.model import NO_TIME, State, get_profile
+from mrtm.model import get_profile
 from mrtm.model.rules import PROFILES
 from mrtm.properties.check import pinned_states, scenarios
-from mrtm.properties.explore import bfs
+from mrtm.properties.explore import bfs, class_member
 from mrtm.properties.iteration import IterationModel
-from mrtm.properties.monitors import Ghost, Monitor
+from mrtm.properties.monitors import Monitor
 
 SEARCHES = {x.scenario.name: x for x in scenarios()}
-
-
-def _variant(state: State, ghost: Ghost, cap: int, shift: int, stretch: int):
-    """Another member of the class: ages beyond ``cap`` spread apart and, once the age of
-    ``NO_TIME`` (an absolute time) is beyond ``cap`` too, the clock shifted."""
-    clock = state.clock
-    ages = {clock - r.timestamp for rs in state.robots for r in rs.schedule}
-    ages |= {clock - ts for _, _, ts in ghost.retired}
-    rank = {a: k for k, a in enumerate(sorted(a for a in ages if a > cap))}
-    # (with no age beyond cap there is nothing to stretch; otherwise the shift keeps
-    # every stretched time above NO_TIME)
-    shift = shift + stretch * (len(rank) + 1) if clock - NO_TIME > cap else 0
-
-    def ts(t: int) -> int:
-        if t == NO_TIME:  # an absolute time: it does not move
-            return t
-        a = clock - t
-        return t + shift - (stretch * (rank[a] + 1) if a > cap else 0)
-
-    robots = tuple(
-        dataclasses.replace(
-            rs,
-            schedule=type(rs.schedule)(
-                tuple(dataclasses.replace(r, timestamp=ts(r.timestamp)) for r in rs.schedule)
-            ),
-        )
-        for rs in state.robots
-    )
-    retired = tuple((h, o, ts(t)) for h, o, t in ghost.retired)
-    return State(robots, clock + shift, state.links), dataclasses.replace(ghost, retired=retired)
 
 
 def _iterate(im, mon, s, g, env):
@@ -98,7 +68,7 @@ def test_the_time_abstraction_is_exact_on_every_reachable_state(profile, name, d
     states = _reachable(im, mon, depth)
     compared = 0
     for s, g in sorted(states, key=repr):
-        v, gv = _variant(s, g, cap, shift=5, stretch=3)
+        v, gv = class_member(s, g, cap, shift=5, stretch=3)
         assert key(v, gv) == key(s, g)  # a member of the same class
         for env in im.actions(s):
             a = _iterate(im, mon, s, g, env)
@@ -161,3 +131,49 @@ def test_a_permanent_deadlock_is_a_lasso_that_replays_and_exports(
 def ce_scenario(ce, search):
     assert ce.params == search.scenario.params or ce.params.expiration is None
     return dataclasses.replace(search.scenario, params=ce.params)
+
+
+def _pair_search(profile):
+    search = SEARCHES["pair"]
+    im = IterationModel.of(profile, search.scenario)
+    mon = Monitor(im.model, threshold=search.threshold)
+    cap = search.horizon + 1
+    return bfs(
+        im, mon, None, time.perf_counter() + 600, key=search.key(),
+        member=lambda s, g: class_member(s, g, cap),
+    )  # fmt: skip
+
+
+def test_the_search_checks_its_abstraction_on_the_rule_it_runs():
+    from mrtm.model import EXPIRY_RULES, Profile
+    from mrtm.properties.examples import fixed_four, sound_copy
+
+    sound = _pair_search(get_profile("sound"))
+    assert sound.inexact is None and sound.exhausted
+    copy = Profile("copy", EXPIRY_RULES["sound"], sound_copy, "")
+    assert _pair_search(copy).inexact is None
+    res = _pair_search(fixed_four)  # expiry after 4 iterations: ages the key merges
+    assert res.inexact is not None
+    state, env = res.inexact
+    assert env in IterationModel.of(fixed_four, SEARCHES["pair"].scenario).actions(state)
+
+
+@pytest.mark.slow
+def test_check_says_when_the_abstraction_is_not_exact():
+    from mrtm.properties.check import check
+
+    report = check("mrtm.properties.examples:fixed_four", ["charger_exclusive"])
+    pair = next(e for e in report.explored if e["scenario"] == "pair")
+    assert pair["exact"] is False and pair["exhausted"] is False
+    assert "not exact for this rule" in report.verdicts[0].details
+    assert pair["exact_by"] == "this run"
+    sound = next(e for e in check("sound", ["charger_exclusive"]).explored)
+    assert sound["exact"] is True and "test suite" in sound["exact_by"]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("profile", sorted(PROFILES))
+def test_every_builtin_is_exact_on_its_whole_pair_space(profile):
+    # what `mrtm check` takes from the test suite for the built-ins
+    res = _pair_search(get_profile(profile))
+    assert res.exhausted and res.inexact is None
