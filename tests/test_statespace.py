@@ -127,3 +127,39 @@ def test_refuses_what_it_cannot_explore():
     drain = _params(2, 1, alpha=0.01, gamma=0.02)
     with pytest.raises(ValueError, match="unbounded"):
         explore_space(PROFILES["sound"], drain, _rows(2), max_floats=8)
+
+
+def test_cli_counts_and_reports_json(capsys):
+    import json
+
+    from mrtm.cli import main
+
+    assert main(["space", "--robots", "2", "--json", "-"]) == 0
+    out = capsys.readouterr()
+    doc = json.loads(out.out)
+    expected = explore_space(
+        PROFILES["sound"], _params(2, 1), distance_table(2, [[1.0], [0.5]])
+    )
+    assert doc["states"] == expected.states and doc["exhausted"] is True
+    assert doc["levels"] == list(expected.levels)
+    assert "exhausted" in out.err and f"{expected.states:,} states" in out.err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--robots", "5"], "must be in 1..4"),
+        (["--distances", "1,x"], "--distances"),
+        (["--distances", "1,0.5"], "gives 2 values for 3 robots"),
+        (["--threshold", "-1"], "--threshold"),
+        (["--max-silent", "4"], "exceeds --robots"),
+        (["--profile", "nope"], "available="),
+        (["--rule", "no_such_module_xyz:rule"], "no_such_module_xyz"),
+    ],
+)
+def test_cli_refuses_bad_input_in_one_line(capsys, argv, message):
+    from mrtm.cli import main
+
+    assert main(["space", *argv]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
