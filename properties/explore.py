@@ -25,7 +25,7 @@ import dataclasses
 import time
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 from mrtm.model import NO_TIME, Action, State
 
@@ -80,9 +80,35 @@ def _key(state: State, ghost: Ghost) -> Hashable:
     return (State(state.robots, state.clock, ()), ghost)
 
 
+class GhostKey(NamedTuple):
+    """The monitors' part of :func:`abstract_key` (the :class:`Ghost`, abstracted)."""
+
+    retired: tuple[tuple[int, int, int], ...]  # (holder, owner, age code)
+    idle_wait: tuple[int, ...]  # capped at the deadlock bound + 1
+    busy: tuple[bool, ...]
+    window: int  # capped at the largest consistency bound
+    window_links: tuple[tuple[int, int], ...]
+    task_changed: bool
+    unstable: bool
+    working: bool
+
+
+class AbstractKey(NamedTuple):
+    """A key of :func:`abstract_key`: per robot ``(schedule, energy, carrying, alive,
+    arrived, silent)``, a schedule's receipts as ``(task, location, prev_location, age
+    code, priority, distance)``; then the ghost."""
+
+    robots: tuple[tuple[Any, ...], ...]
+    ghost: GhostKey
+
+
+_KEY_SCHEDULE = 0  # a robot's schedule in AbstractKey.robots[i]
+_KEY_TASK = 0  # a receipt's task in it
+
+
 def abstract_key(
     threshold: int, wait_cap: int, window_cap: int
-) -> Callable[[State, Ghost], Hashable]:
+) -> Callable[[State, Ghost], AbstractKey]:
     """A key under which states the rules and monitors cannot tell apart coincide.
 
     Timestamps become ages ``clock - ts``; ages above ``threshold + 1`` are replaced
@@ -125,7 +151,7 @@ def abstract_key(
             )
             for rs in state.robots
         )
-        g = (
+        g = GhostKey(
             tuple((h, o, age(ts)) for h, o, ts in ghost.retired),
             tuple(min(w, wait_cap) for w in ghost.idle_wait),
             ghost.busy,
@@ -135,7 +161,7 @@ def abstract_key(
             ghost.unstable,
             ghost.working,
         )
-        return robots, g
+        return AbstractKey(robots, g)
 
     return key
 
@@ -174,20 +200,24 @@ def class_member(
     return State(robots, clock + shift, state.links), dataclasses.replace(ghost, retired=retired)
 
 
-def waiting(key: Hashable, robot: int) -> bool:
+def waiting(key: AbstractKey, robot: int) -> bool:
     """Under :func:`abstract_key`: has ``robot`` waited, IDLE under the deadlock
     condition, through the iteration that ended in this state?"""
-    return bool(key[1][1][robot] >= 1)  # type: ignore[index]
+    return key.ghost.idle_wait[robot] >= 1
 
 
-def stably_disagreeing(key: Hashable, n: int) -> bool:
+def stably_disagreeing(key: AbstractKey, n: int) -> bool:
     """Under :func:`abstract_key`: did the links stay one connected graph through the
     iteration that ended here (the monitor's stable window is running), while some
     robot believes another's task to be what it is not (``monitors.agree`` fails)?"""
-    robots, ghost = key  # type: ignore[misc]
-    if ghost[3] < 1:  # the stable window (capped count of stable iterations)
+    if key.ghost.window < 1:  # the stable window (capped count of stable iterations)
         return False
-    return any(robots[h][0][m][0] != robots[m][0][m][0] for h in range(n) for m in range(n))
+    robots = key.robots
+    return any(
+        robots[h][_KEY_SCHEDULE][m][_KEY_TASK] != robots[m][_KEY_SCHEDULE][m][_KEY_TASK]
+        for h in range(n)
+        for m in range(n)
+    )
 
 
 def bfs(
