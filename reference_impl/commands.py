@@ -29,6 +29,7 @@ from .experiments import parse_experiments, run_experiments, summarize
 from .progress import Progress
 from .report import format_table, plot, report_dict, write_csv
 from .sim import METRICS, LinkSchedule, simulate_model
+from .statespace import STANDARD_DISTANCES
 
 
 def _expiration(text: str) -> int | None:
@@ -136,7 +137,7 @@ def _register_space(sub: Any) -> None:
         help="expiration threshold, 0..50 or 'off' (1)",
     )  # fmt: skip
     p.add_argument(
-        "--distances", type=_distances, default=SPACE_DISTANCES,
+        "--distances", type=_distances, default=STANDARD_DISTANCES,
         help="robot i's distance to every treasure, comma-separated (1,0.5,1,0.75)",
     )  # fmt: skip
     p.add_argument(
@@ -152,8 +153,6 @@ def _register_space(sub: Any) -> None:
     p.set_defaults(func=cmd_space)
 
 
-#: The default distances of ``mrtm space`` (the checker's trio: robot 1 is closest).
-SPACE_DISTANCES = (1.0, 0.5, 1.0, 0.75)
 SPACE_ROBOTS = 4
 
 
@@ -172,9 +171,15 @@ def _distances(text: str) -> tuple[float, ...]:
 
 
 def cmd_space(args: argparse.Namespace) -> int:
-    from mrtm.model import Params, get_profile
+    from mrtm.model import get_profile
 
-    from .statespace import explore_space
+    from .statespace import (
+        explore_space,
+        pinned_spaces,
+        space_key,
+        standard_params,
+        standard_table,
+    )
 
     label, rule = _rule(args)
     profile = rule if rule is not None else get_profile(args.profile)
@@ -183,11 +188,8 @@ def cmd_space(args: argparse.Namespace) -> int:
         raise ConfigError(f"--distances gives {len(args.distances)} values for {n} robots")
     if args.max_silent > n:
         raise ConfigError(f"--max-silent {args.max_silent} exceeds --robots {n}")
-    params = Params(
-        n_robots=n, n_treasures=args.treasures, n_chargers=args.chargers,
-        expiration=args.threshold, alpha=0.0, gamma=0.0,
-    )  # fmt: skip
-    table = tuple(tuple((t, args.distances[i]) for t in range(args.treasures)) for i in range(n))
+    params = standard_params(n, args.threshold, args.treasures, args.chargers)
+    table = standard_table(args.distances, n, args.treasures)
     json_out = output_file(args.json, "--json")
     say = sys.stderr if args.json == STDOUT else sys.stdout
     bar = Progress(f"exploring {label}")
@@ -220,6 +222,21 @@ def cmd_space(args: argparse.Namespace) -> int:
         file=say,
     )
     print("states by depth: " + " ".join(str(x) for x in space.levels), file=say)
+    # the standard scenarios of the built-in profiles have pinned counts
+    pinned = None
+    standard = (
+        rule is None and args.treasures == 1 and args.chargers == 1 and args.max_silent == 1
+        and tuple(args.distances[:n]) == STANDARD_DISTANCES[:n] and space.exhausted
+    )  # fmt: skip
+    if standard:
+        pinned = pinned_spaces().get(args.profile, {}).get(space_key(n, args.threshold))
+    drift = pinned is not None and pinned != space.states
+    if pinned is not None:
+        print(
+            f"pinned in reference_impl/data/spaces.json: {pinned:,}"
+            + (" -- DRIFT: the count changed" if drift else " (matches)"),
+            file=say,
+        )
     if args.json == STDOUT or json_out is not None:
         write_json(
             args.json,
@@ -237,9 +254,12 @@ def cmd_space(args: argparse.Namespace) -> int:
                 "capped": space.capped,
                 "interrupted": space.interrupted,
                 "seconds": round(space.seconds, 4),
+                "pinned": pinned,
             },
         )  # fmt: skip
-    return EXIT_INTERRUPTED_SPACE if space.interrupted else 0
+    if space.interrupted:
+        return EXIT_INTERRUPTED_SPACE
+    return 1 if drift else 0
 
 
 #: ``mrtm space`` interrupted by Ctrl-C: what was found is printed, the exit says so.

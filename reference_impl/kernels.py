@@ -201,7 +201,7 @@ def _fingerprint() -> str:
     from mrtm.model import codegen
 
     h = hashlib.sha256()
-    for mod in (codegen, llvmgen, engine, physics, statespace):
+    for mod in (codegen, llvmgen, engine, physics):
         h.update(Path(str(mod.__file__)).read_bytes())
     return h.hexdigest()[:16]
 
@@ -424,8 +424,18 @@ def compile_explorer(profile: Profile, params: Params) -> Any:
     with _LOCK:
         found = _EXPLORERS.get(kern.digest)
         if found is None:
+            # numba keys the cache on a file: one per rule module and explorer source,
+            # so that a change to statespace.py recompiles the explorer, not the engine
+            digest = hashlib.sha256(Path(str(statespace.__file__)).read_bytes()).hexdigest()[:12]
+            path = kern.path.with_name(f"{kern.digest}_explore_{digest}.py")
+            if not path.exists():
+                tmp = path.with_suffix(f".{os.getpid()}.tmp")
+                tmp.write_text(
+                    f"# mrtm.reference_impl.statespace.successors bound to {kern.digest}\n"
+                )
+                os.replace(tmp, path)
             module = sys.modules[kern.digest]
             found = _EXPLORERS[kern.digest] = _bind_loop(
-                module, kern.path, statespace.successors, "successors"
+                module, path, statespace.successors, "successors"
             )
         return found

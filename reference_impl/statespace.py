@@ -28,6 +28,8 @@ breadth-first queue themselves.  Budgets are counts (``max_states``, ``max_depth
 
 from __future__ import annotations
 
+import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from itertools import combinations
 from typing import Any
@@ -442,6 +444,42 @@ def _seed(states):  # type: ignore[no-untyped-def]
 
 
 # ------------------------------------------------------------------ the wrapper
+
+#: The standard scenario's distances (robot i to the treasure): the checker's trio,
+#: robot 1 the closest, then a fourth robot between.
+STANDARD_DISTANCES = (1.0, 0.5, 1.0, 0.75)
+
+#: The spaces whose counts ``data/spaces.json`` pins: (robots, threshold).
+PINNED = ((2, 1), (2, 2), (3, 1), (3, 2))
+
+
+def standard_params(n: int, threshold: int | None, treasures: int = 1, chargers: int = 1) -> Params:
+    """The parameters of a standard space: no drain (so that it is finite)."""
+    return Params(
+        n_robots=n, n_treasures=treasures, n_chargers=chargers, expiration=threshold,
+        alpha=0.0, gamma=0.0,
+    )  # fmt: skip
+
+
+def standard_table(
+    distances: Sequence[float], n: int, treasures: int = 1
+) -> tuple[tuple[tuple[int, float], ...], ...]:
+    """Robot ``i`` at ``distances[i]`` from every treasure (chargers and collection 1.0)."""
+    return tuple(tuple((t, float(distances[i])) for t in range(treasures)) for i in range(n))
+
+
+def pinned_spaces() -> dict[str, dict[str, int]]:
+    """The pinned distinct-state counts: profile -> ``"n<robots>-thr<threshold>"`` ->
+    states (the standard scenario, exhausted)."""
+    from importlib import resources
+
+    text = resources.files("mrtm.reference_impl").joinpath("data/spaces.json").read_text()
+    table: dict[str, dict[str, int]] = json.loads(text)["states"]
+    return table
+
+
+def space_key(n: int, threshold: int | None) -> str:
+    return f"n{n}-thr{'off' if threshold is None else threshold}"
 
 
 def link_choices(n: int) -> tuple[tuple[tuple[int, int], ...], ...]:

@@ -17,7 +17,16 @@ from mrtm.model.rules import PROFILES
 from mrtm.properties.explore import abstract_key, reachable
 from mrtm.properties.iteration import Env, IterationModel, Scenario, distance_table
 from mrtm.properties.monitors import Ghost
-from mrtm.reference_impl.statespace import MAX_ROBOTS, explore_space
+from mrtm.reference_impl.statespace import (
+    MAX_ROBOTS,
+    PINNED,
+    STANDARD_DISTANCES,
+    explore_space,
+    pinned_spaces,
+    space_key,
+    standard_params,
+    standard_table,
+)
 
 
 def _params(n: int, threshold: int | None, **kw: float) -> Params:
@@ -137,9 +146,7 @@ def test_cli_counts_and_reports_json(capsys):
     assert main(["space", "--robots", "2", "--json", "-"]) == 0
     out = capsys.readouterr()
     doc = json.loads(out.out)
-    expected = explore_space(
-        PROFILES["sound"], _params(2, 1), distance_table(2, [[1.0], [0.5]])
-    )
+    expected = explore_space(PROFILES["sound"], _params(2, 1), distance_table(2, [[1.0], [0.5]]))
     assert doc["states"] == expected.states and doc["exhausted"] is True
     assert doc["levels"] == list(expected.levels)
     assert "exhausted" in out.err and f"{expected.states:,} states" in out.err
@@ -163,3 +170,59 @@ def test_cli_refuses_bad_input_in_one_line(capsys, argv, message):
     assert main(["space", *argv]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+# ------------------------------------------------------------- pinned counts
+
+PINNED_BY_DEFAULT = [("sound", n, t) for n, t in PINNED] + [
+    ("printed", 2, 1), ("printed", 2, 2), ("authors", 2, 1), ("authors", 2, 2),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("profile", "n", "threshold"), PINNED_BY_DEFAULT)
+def test_the_standard_spaces_keep_their_pinned_counts(profile, n, threshold):
+    sp = explore_space(
+        PROFILES[profile], standard_params(n, threshold), standard_table(STANDARD_DISTANCES, n)
+    )
+    assert sp.exhausted
+    assert sp.states == pinned_spaces()[profile][space_key(n, threshold)]
+
+
+@pytest.mark.slow
+def test_every_pinned_count_still_holds():
+    from mrtm.tools import pin_spaces
+
+    assert pin_spaces.main(["--check"]) == 0
+
+
+def test_the_pin_tool_checks_and_writes(tmp_path, monkeypatch, capsys):
+    import json
+
+    from mrtm.tools import pin_spaces
+
+    assert pin_spaces.main(["--check", "--profiles", "sound", "--robots", "2"]) == 0
+    real = pin_spaces.compute
+    monkeypatch.setattr(
+        pin_spaces, "compute",
+        lambda cap, profiles=None, spaces=PINNED: ({"sound": {"n2-thr1": 1}}, ["x: > 1 states"]),
+    )  # fmt: skip
+    assert pin_spaces.main(["--check", "--profiles", "sound", "--robots", "2"]) == 1
+    assert "drift" in capsys.readouterr().err
+    out = tmp_path / "spaces.json"
+    assert pin_spaces.main(["--out", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["states"] == {"sound": {"n2-thr1": 1}} and doc["left_out"] == ["x: > 1 states"]
+    with pytest.raises(SystemExit):
+        pin_spaces.main(["--profiles", "sound"])  # narrowing only makes sense for --check
+    assert real is not pin_spaces.compute
+
+
+def test_cli_reports_a_drifted_count(monkeypatch, capsys):
+    from mrtm.cli import main
+    from mrtm.reference_impl import statespace
+
+    assert main(["space", "--robots", "2"]) == 0
+    assert "(matches)" in capsys.readouterr().out
+    monkeypatch.setattr(statespace, "pinned_spaces", lambda: {"sound": {"n2-thr1": 7}})
+    assert main(["space", "--robots", "2"]) == 1
+    assert "DRIFT" in capsys.readouterr().out
