@@ -36,6 +36,7 @@ from .receipt import (
     treasure,
 )
 from .resolve import resolve_rule
+from .rule_parts import expired_receipt
 from .rules import (
     EXPIRY_RULES,
     MERGE_RULES,
@@ -44,7 +45,6 @@ from .rules import (
     MergeRule,
     Profile,
     beaten_claim,
-    expired_receipt,
     get_profile,
     join_receipt,
     newer,

@@ -37,6 +37,7 @@ from typing import Any
 
 from .ops import Ops
 from .receipt import Receipt, Schedule, TaskType, idle_receipt
+from .rule_parts import expired_receipt
 from .rules import (
     EXPIRY_RULES,
     MERGE_RULES,
@@ -44,7 +45,6 @@ from .rules import (
     MergeRule,
     Profile,
     beaten_claim,
-    expired_receipt,
 )
 
 # ------------------------------------------------------------------ helpers

@@ -16,27 +16,31 @@ the same definitions.  A rule never uses Python ``if`` on receipt data.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
 from .errors import UnknownNameError
 from .ops import Ops
 from .receipt import NO_PLACE, NO_TIME, Receipt, Schedule, TaskType, idle_receipt
+from .rule_parts import (
+    SOUND_ORDER,
+    ExpireFn,
+    MergeFn,
+    beaten,
+    expire_fn,
+    expired_receipt,
+    merge_fn,
+)
 
 # --------------------------------------------------------------------------- types
 
-#: ``expire(ops, receipt, now, threshold) -> receipt``; only called on receipts of
-#: robots other than the schedule's holder (a robot never expires its own receipt).
-ExpireFn = Callable[[Ops, Receipt, Any, int], Receipt]
-
-#: ``merge(ops, a, b, i, j, now) -> (a', b')``: robot ``i`` holding ``a`` merges with
-#: neighbour ``j`` holding ``b``; both results are written back.  ``i`` and ``j`` are
-#: ``None`` for a participant-free *combine* (the binary operation whose algebra the
-#: property catalog checks).
-MergeFn = Callable[
-    [Ops, Schedule, Schedule, int | None, int | None, Any], tuple[Schedule, Schedule]
-]
+# ``ExpireFn``: ``expire(ops, receipt, now, threshold) -> receipt``; only called on
+# receipts of robots other than the schedule's holder (a robot never expires its own
+# receipt).  ``MergeFn``: ``merge(ops, a, b, i, j, now) -> (a', b')``: robot ``i``
+# holding ``a`` merges with neighbour ``j`` holding ``b``; both results are written
+# back.  ``i`` and ``j`` are ``None`` for a participant-free *combine* (the binary
+# operation whose algebra the property catalog checks).  Both live in rule_parts.
 
 
 @dataclass(frozen=True)
@@ -71,11 +75,6 @@ class Profile:
     doc: str
 
 
-def expired_receipt(robot_id: int, timestamp: Any) -> Receipt:
-    """IDLE, no places, priority 0: what an observer writes when a receipt expires."""
-    return idle_receipt(robot_id, timestamp=timestamp, priority=0, distance=0.0)
-
-
 # ------------------------------------------------------------------ expiry rules
 
 
@@ -93,11 +92,9 @@ def _expire_authors(ops: Ops, r: Receipt, now: Any, threshold: int) -> Receipt:
     return ops.ite(fire, expired_receipt(r.robot_id, NO_TIME), r)
 
 
-def _expire_sound(ops: Ops, r: Receipt, now: Any, threshold: int) -> Receipt:
-    # The expired receipt keeps the timestamp of the news it retires: it then ranks
-    # above that news and every older copy, and below anything newer from the owner.
-    fire = ops.and_(now - r.timestamp > threshold, r.priority > 0)
-    return ops.ite(fire, expired_receipt(r.robot_id, r.timestamp), r)
+#: ``now - ts > threshold`` on live news; the expired receipt keeps the retired
+#: news' timestamp (the composition of its clauses in :mod:`.rule_parts`).
+_expire_sound = expire_fn()
 
 
 EXPIRY_RULES: Mapping[str, ExpiryRule] = {
@@ -217,37 +214,9 @@ def newer(ops: Ops, x: Receipt, y: Receipt) -> Any:
     """The ``sound`` total order on receipts about one robot: is ``x`` above ``y``?
 
     Lexicographic on (timestamp, expired, task, location, previous location,
-    distance): fresher news first; at equal timestamps the expiry of that news
-    ranks above it, so retired news never comes back; the remaining fields only
-    make the order total, so that the join is a function of the two inputs.
+    distance) (:data:`.rule_parts.SOUND_KEYS`).
     """
-    keys = [
-        (x.timestamp, y.timestamp),
-        (x.priority == 0, y.priority == 0),
-        (x.task, y.task),
-        (x.location, y.location),
-        (x.prev_location, y.prev_location),
-        (x.distance, y.distance),
-    ]
-    result: Any = False
-    for kx, ky in reversed(keys):
-        result = ops.or_(_gt(ops, kx, ky), ops.and_(kx == ky, result))
-    return result
-
-
-def _gt(ops: Ops, x: Any, y: Any) -> Any:
-    # Booleans (the expired flag) order False < True.
-    if isinstance(x, bool) or isinstance(y, bool):
-        return ops.and_(x, ops.not_(y))
-    if _is_bool_term(x):
-        return ops.and_(x, ops.not_(y))
-    return x > y
-
-
-def _is_bool_term(x: Any) -> bool:
-    # z3 BoolRef without importing z3 here: the model depends on nothing symbolic.
-    sort = getattr(x, "sort", None)
-    return sort is not None and str(sort()) == "Bool"
+    return SOUND_ORDER(ops, x, y)
 
 
 def join_receipt(ops: Ops, x: Receipt, y: Receipt) -> Receipt:
@@ -262,43 +231,12 @@ def beaten_claim(ops: Ops, s: Schedule, e: int) -> Any:
     treasure, the smallest (distance, robot id) holds it.  Ties on distance go to the
     lower robot id, so exactly one claimant holds each treasure.
     """
-    re = s[e]
-    beats = [
-        ops.and_(
-            rf.task == TaskType.GO_TO_PICK,
-            rf.prev_location == re.prev_location,
-            ops.or_(rf.distance < re.distance, rf.distance == re.distance if f < e else False),
-        )
-        for f, rf in enumerate(s)
-        if f != e
-    ]
-    return ops.and_(re.task == TaskType.GO_TO_PICK, ops.or_(*beats))
+    return beaten(ops, s, e)
 
 
-def _merge_sound(
-    ops: Ops, a: Schedule, b: Schedule, i: int | None, j: int | None, now: Any
-) -> tuple[Schedule, Schedule]:
-    # The join of the two schedules, entry by entry; a robot's own receipt is its own
-    # truth (a peer's copy of it is at most as fresh, and at equal timestamps it may be
-    # an earlier version of the same moment).  Then the participants, and only they,
-    # yield a beaten claim with fresh news of their own: a rewrite of third parties'
-    # receipts inside the merge would not be monotone, so the merge would not be a
-    # join (docs/semantics.md, "the closest-robot rule").
-    joined: list[Receipt] = []
-    for k, (ra, rb) in enumerate(zip(a, b, strict=True)):
-        if k == i:
-            joined.append(ra)
-        elif k == j:
-            joined.append(rb)
-        else:
-            joined.append(join_receipt(ops, ra, rb))
-    s = Schedule(tuple(joined))
-    for p in (i, j):
-        if p is None:
-            continue
-        lost = beaten_claim(ops, s, p)
-        s = s.replace(p, ops.ite(lost, idle_receipt(p, timestamp=now), s[p]))
-    return s, s
+#: The entry-wise join, the participants' own receipts kept, then the participants
+#: yield beaten claims with fresh news (the composition of :mod:`.rule_parts`).
+_merge_sound = merge_fn()
 
 
 MERGE_RULES: Mapping[str, MergeRule] = {

@@ -6,10 +6,10 @@ slip a developer could make.  ``mrtm check --rule mrtm.properties.mutants:NAME``
 should then report some property ``violated`` (the mutant is *killed*); a mutant
 every property survives shows a clause the catalog does not constrain.
 
-The mutants are not copies of ``sound``'s code.  ``sound``'s two rules are written
-here once more as compositions of small clauses (:func:`expiry_rule`,
-:func:`merge_rule`; with the default clauses they *are* ``sound``'s rules, which
-``tests/test_mutants.py`` proves with z3), and each mutant swaps one clause.
+The mutants are not copies of ``sound``'s code.  ``sound``'s two rules are defined
+once, as compositions of named clauses, in :mod:`mrtm.model.rule_parts`; each mutant
+swaps one clause of that composition (:func:`expiry_rule`, :func:`merge_rule`), and
+only the swapped-in clauses are written here.
 Everything is written against :class:`~mrtm.model.Ops`, so z3, the explicit
 checkers and the compiled engine run the mutants like any other rule.
 
@@ -32,7 +32,7 @@ mrtm.model.errors.UnknownNameError: unknown mutant 'no_such_mutant'; available=[
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from mrtm.model import (
@@ -44,26 +44,33 @@ from mrtm.model import (
     Ops,
     Profile,
     Receipt,
-    Schedule,
     TaskType,
     UnknownNameError,
     idle_receipt,
 )
-from mrtm.model.rules import _gt, expired_receipt
+from mrtm.model.rule_parts import (
+    SOUND_KEYS,
+    SOUND_ORDER,
+    beaten,
+    closer,
+    expire_fn,
+    expired_key,
+    expired_receipt,
+    lex_order,
+    merge_fn,
+    timestamp_key,
+)
 
-# ====================================================================== expiry clauses
+# ================================================================ expiry clauses
 #
-# sound:  fire = (now - ts > threshold) and (priority > 0)
-#         expired receipt = IDLE, no places, priority 0, distance 0, the retired news' ts
-
-AgeFn = Callable[[Ops, Receipt, Any, int], Any]
-GuardFn = Callable[[Ops, Receipt], Any]
-FormFn = Callable[[Ops, Receipt, Any], Receipt]
+# sound (mrtm.model.rule_parts): fire = (now - ts > threshold) and (priority > 0);
+# expired receipt = IDLE, no places, priority 0, distance 0, the retired news' ts
 
 
-def age_over(ops: Ops, r: Receipt, now: Any, threshold: int) -> Any:
-    """``sound``: older than the threshold."""
-    return now - r.timestamp > threshold
+def expiry_rule(name: str, doc: str, **clauses: Any) -> ExpiryRule:
+    """Check Expiration from its clauses (``age``, ``guard``, ``form``); the defaults
+    of :func:`mrtm.model.rule_parts.expire_fn` give ``sound``'s rule."""
+    return ExpiryRule(name, expire_fn(**clauses), doc)
 
 
 def _age_at_least(ops: Ops, r: Receipt, now: Any, threshold: int) -> Any:
@@ -78,22 +85,12 @@ def _age_printed(ops: Ops, r: Receipt, now: Any, threshold: int) -> Any:
     return r.timestamp - now > threshold
 
 
-def guard_live(ops: Ops, r: Receipt) -> Any:
-    """``sound``: only live news (priority 1) expires."""
-    return r.priority > 0
-
-
 def _guard_none(ops: Ops, r: Receipt) -> Any:
     return True
 
 
 def _guard_not_idle(ops: Ops, r: Receipt) -> Any:
     return r.task != TaskType.IDLE
-
-
-def form_retired(ops: Ops, r: Receipt, now: Any) -> Receipt:
-    """``sound``: the expired receipt keeps the timestamp of the news it retires."""
-    return expired_receipt(r.robot_id, r.timestamp)
 
 
 def _form_now(ops: Ops, r: Receipt, now: Any) -> Receipt:
@@ -116,75 +113,23 @@ def _form_keeps_distance(ops: Ops, r: Receipt, now: Any) -> Receipt:
     return idle_receipt(r.robot_id, timestamp=r.timestamp, priority=0, distance=r.distance)
 
 
-def expiry_rule(
-    name: str,
-    doc: str,
-    age: AgeFn = age_over,
-    guard: GuardFn = guard_live,
-    form: FormFn = form_retired,
-) -> ExpiryRule:
-    """Check Expiration from its three clauses; the defaults give ``sound``'s rule."""
-
-    def expire(ops: Ops, r: Receipt, now: Any, threshold: int) -> Receipt:
-        fire = ops.and_(age(ops, r, now, threshold), guard(ops, r))
-        return ops.ite(fire, form(ops, r, now), r)
-
-    return ExpiryRule(name, expire, doc)
-
-
-# ======================================================================= merge clauses
+# ================================================================= merge clauses
 #
-# sound:  entry k = the participant's own receipt if k is i or j, else the larger of
-#         the two copies in the lexicographic order `newer` (timestamp, expired, task,
-#         location, previous location, distance); then each participant whose claim a
-#         closer robot (smaller (distance, id)) claims too yields: IDLE @now, priority 1.
-
-KeyFn = Callable[[Receipt], Any]
-CmpFn = Callable[[Ops, Any, Any], Any]
-OrderFn = Callable[[Ops, Receipt, Receipt], Any]
-OwnFn = Callable[[Receipt, Receipt, Receipt], Receipt]
-CloserFn = Callable[[Ops, Receipt, int, Receipt, int], Any]
-YieldersFn = Callable[[int | None, int | None, int], Iterable[int]]
-LoserFn = Callable[[Ops, Receipt, int, Any], Receipt]
+# sound (mrtm.model.rule_parts): entry k = the participant's own receipt if k is i or
+# j, else the larger of the two copies in the lexicographic order SOUND_ORDER; then
+# each participant whose claim a closer robot (smaller (distance, id)) claims too
+# yields: IDLE @now, priority 1.
 
 
-def _timestamp(r: Receipt) -> Any:
-    return r.timestamp
-
-
-def _expired(r: Receipt) -> Any:
-    return r.priority == 0
+def merge_rule(name: str, doc: str, **clauses: Any) -> MergeRule:
+    """Check Validation from its clauses (``order``, ``own``, ``ahead``,
+    ``same_treasure``, ``yielders``, ``loser``); the defaults of
+    :func:`mrtm.model.rule_parts.merge_fn` give ``sound``'s rule."""
+    return MergeRule(name, merge_fn(**clauses), doc)
 
 
 def _priority(r: Receipt) -> Any:
     return r.priority
-
-
-def _task(r: Receipt) -> Any:
-    return r.task
-
-
-def _location(r: Receipt) -> Any:
-    return r.location
-
-
-def _prev_location(r: Receipt) -> Any:
-    return r.prev_location
-
-
-def _distance(r: Receipt) -> Any:
-    return r.distance
-
-
-#: The keys of ``sound``'s order :func:`mrtm.model.rules.newer`, most significant first.
-SOUND_KEYS: tuple[KeyFn, ...] = (
-    _timestamp,
-    _expired,
-    _task,
-    _location,
-    _prev_location,
-    _distance,
-)
 
 
 def _ge(ops: Ops, x: Any, y: Any) -> Any:
@@ -195,32 +140,6 @@ def _lt(ops: Ops, x: Any, y: Any) -> Any:
     return x < y
 
 
-def lex_order(keys: Sequence[KeyFn], compare: Mapping[KeyFn, CmpFn] | None = None) -> OrderFn:
-    """``newer(ops, x, y)``: is ``x`` above ``y`` lexicographically on ``keys``?
-
-    Each key is compared with ``sound``'s ``_gt`` unless ``compare`` names another
-    comparison for it.  ``lex_order(SOUND_KEYS)`` is :func:`mrtm.model.rules.newer`.
-    """
-    cmp = dict(compare or {})
-
-    def newer(ops: Ops, x: Receipt, y: Receipt) -> Any:
-        result: Any = False
-        for key in reversed(keys):
-            kx, ky = key(x), key(y)
-            result = ops.or_(cmp.get(key, _gt)(ops, kx, ky), ops.and_(kx == ky, result))
-        return result
-
-    return newer
-
-
-SOUND_ORDER = lex_order(SOUND_KEYS)
-
-
-def own_kept(own: Receipt, peer_copy: Receipt, joined: Receipt) -> Receipt:
-    """``sound``: a participant's own receipt is its own truth."""
-    return own
-
-
 def _own_joined(own: Receipt, peer_copy: Receipt, joined: Receipt) -> Receipt:
     return joined
 
@@ -229,55 +148,12 @@ def _own_from_peer(own: Receipt, peer_copy: Receipt, joined: Receipt) -> Receipt
     return peer_copy
 
 
-def closer(farther: bool = False, tie: Callable[[int, int], bool] = lambda f, e: f < e) -> CloserFn:
-    """``closer(ops, rf, f, re, e)``: is claimant ``f`` ahead of claimant ``e``?
-
-    ``sound``: smaller distance, ties to the lower robot id (``tie(f, e)``: ``f < e``).
-    """
-
-    def ahead(ops: Ops, rf: Receipt, f: int, re: Receipt, e: int) -> Any:
-        strictly = rf.distance > re.distance if farther else rf.distance < re.distance
-        return ops.or_(strictly, rf.distance == re.distance if tie(f, e) else False)
-
-    return ahead
-
-
-SOUND_CLOSER = closer()
-
-
-def beaten(
-    ops: Ops, s: Schedule, e: int, ahead: CloserFn = SOUND_CLOSER, same_treasure: bool = True
-) -> Any:
-    """``sound``'s :func:`mrtm.model.rules.beaten_claim` with its clauses as parameters."""
-    re = s[e]
-    beats = [
-        ops.and_(
-            rf.task == TaskType.GO_TO_PICK,
-            rf.prev_location == re.prev_location if same_treasure else True,
-            ahead(ops, rf, f, re, e),
-        )
-        for f, rf in enumerate(s)
-        if f != e
-    ]
-    return ops.and_(re.task == TaskType.GO_TO_PICK, ops.or_(*beats))
-
-
-def participants(i: int | None, j: int | None, n: int) -> Iterable[int]:
-    """``sound``: the two participants, and only they, yield (none in a ``combine``)."""
-    return [p for p in (i, j) if p is not None]
-
-
 def _first_participant(i: int | None, j: int | None, n: int) -> Iterable[int]:
     return [] if i is None else [i]
 
 
 def _every_entry(i: int | None, j: int | None, n: int) -> Iterable[int]:
     return range(n)
-
-
-def loser_fresh_idle(ops: Ops, r: Receipt, p: int, now: Any) -> Receipt:
-    """``sound``: the yielding robot writes fresh news, IDLE @now with priority 1."""
-    return idle_receipt(p, timestamp=now)
 
 
 def _loser_kept(ops: Ops, r: Receipt, p: int, now: Any) -> Receipt:
@@ -296,48 +172,7 @@ def _loser_old_timestamp(ops: Ops, r: Receipt, p: int, now: Any) -> Receipt:
     return idle_receipt(p, timestamp=r.timestamp)
 
 
-def merge_rule(
-    name: str,
-    doc: str,
-    order: OrderFn = SOUND_ORDER,
-    own: OwnFn = own_kept,
-    ahead: CloserFn = SOUND_CLOSER,
-    same_treasure: bool = True,
-    yielders: YieldersFn = participants,
-    loser: LoserFn = loser_fresh_idle,
-) -> MergeRule:
-    """Check Validation from its clauses; the defaults give ``sound``'s rule."""
-
-    def merge(
-        ops: Ops, a: Schedule, b: Schedule, i: int | None, j: int | None, now: Any
-    ) -> tuple[Schedule, Schedule]:
-        joined: list[Receipt] = []
-        for k, (ra, rb) in enumerate(zip(a, b, strict=True)):
-            join = ops.ite(order(ops, rb, ra), rb, ra)
-            if k == i:
-                joined.append(own(ra, rb, join))
-            elif k == j:
-                joined.append(own(rb, ra, join))
-            else:
-                joined.append(join)
-        s = Schedule(tuple(joined))
-        for p in yielders(i, j, len(s)):
-            lost = beaten(ops, s, p, ahead, same_treasure)
-            s = s.replace(p, ops.ite(lost, loser(ops, s[p], p, now), s[p]))
-        return s, s
-
-    return MergeRule(name, merge, doc)
-
-
 # ============================================================================ mutants
-
-#: ``sound`` rebuilt from the default clauses (proved equal to ``sound`` by the tests).
-sound_rebuilt = Profile(
-    "sound_rebuilt",
-    expiry_rule("sound_rebuilt", "sound's expiry rule from its clauses."),
-    merge_rule("sound_rebuilt", "sound's merge rule from its clauses."),
-    "sound, rebuilt from the clauses the mutants change.",
-)
 
 #: Every mutant by name (:func:`get_mutant`).
 MUTANTS: dict[str, Profile] = {}
@@ -414,27 +249,27 @@ expired_keeps_distance = _expiry_mutant(
 newer_ts_ge = _merge_mutant(
     "newer_ts_ge",
     "merge: >= for > on timestamps, so on equal timestamps b's copy wins.",
-    order=lex_order(SOUND_KEYS, {_timestamp: _ge}),
+    order=lex_order(SOUND_KEYS, {timestamp_key: _ge}),
 )
 older_wins = _merge_mutant(
     "older_wins",
     "merge: < for > on timestamps, so the older copy wins.",
-    order=lex_order(SOUND_KEYS, {_timestamp: _lt}),
+    order=lex_order(SOUND_KEYS, {timestamp_key: _lt}),
 )
 priority_ignored = _merge_mutant(
     "priority_ignored",
     "merge: the expired flag dropped from the order (priority ignored).",
-    order=lex_order(tuple(k for k in SOUND_KEYS if k is not _expired)),
+    order=lex_order(tuple(k for k in SOUND_KEYS if k is not expired_key)),
 )
 priority_higher_wins = _merge_mutant(
     "priority_higher_wins",
     "merge: the flag read as 'higher priority wins', so live news beats its own expiry.",
-    order=lex_order(tuple(_priority if k is _expired else k for k in SOUND_KEYS)),
+    order=lex_order(tuple(_priority if k is expired_key else k for k in SOUND_KEYS)),
 )
 expired_first = _merge_mutant(
     "expired_first",
     "merge: the expired flag ranked before the timestamp, so an expiry beats newer news.",
-    order=lex_order((_expired, _timestamp, *SOUND_KEYS[2:])),
+    order=lex_order((expired_key, timestamp_key, *SOUND_KEYS[2:])),
 )
 order_not_total = _merge_mutant(
     "order_not_total",
@@ -564,6 +399,5 @@ __all__ = [
     "lex_order",
     "merge_rule",
     "mutant_names",
-    "sound_rebuilt",
     *MUTANTS,
 ]

@@ -73,7 +73,7 @@ def test_alternatives_module_imports_only_the_model() -> None:
             if node.level == 0:  # the standard library, for types only
                 assert node.module in ("__future__", "collections.abc", "typing"), node.module
             else:
-                assert node.level == 1 and node.module in ("ops", "receipt", "rules")
+                assert node.level == 1 and node.module in ("ops", "receipt", "rules", "rule_parts")
 
 
 # ------------------------------------------------------------------------ lww

@@ -32,6 +32,7 @@ from mrtm.model import (
     TaskType,
     UnknownNameError,
     get_profile,
+    idle_receipt,
     resolve_rule,
 )
 from mrtm.model.rules import newer
@@ -44,16 +45,11 @@ from mrtm.properties.mutants import (
     get_mutant,
     killed_by,
     mutant_names,
-    sound_rebuilt,
 )
 from mrtm.properties.z3ops import (
     Z3,
     concrete_wf,
-    receipt_eq,
-    schedule_eq,
-    sym_receipt,
     sym_schedule,
-    wf_schedule,
 )
 from mrtm.reference_impl import kernels
 
@@ -172,24 +168,22 @@ def _proved_equal(goal_differs: Any) -> bool:
     return s.check() == z3.unsat
 
 
-def test_the_default_clauses_are_sound_itself() -> None:
-    # the order, on every pair of receipts (no domain constraint at all)
-    x, y = sym_receipt("x", 0), sym_receipt("y", 0)
-    assert _proved_equal(newer(Z3, x, y) != SOUND_ORDER(Z3, x, y))
-    # the expiry rule, on every receipt, clock and threshold
-    r, now, thr = sym_receipt("r", 0), z3.Int("now"), z3.Int("thr")
-    got = sound_rebuilt.expiry.expire(Z3, r, now, thr)
-    assert _proved_equal(z3.Not(receipt_eq(got, SOUND.expiry.expire(Z3, r, now, thr))))
-    # the merge rule, every exchange and the combine, n = 1, 2, 3
-    for n in (1, 2, 3):
-        pairs = [(None, None)] + [(i, j) for i in range(n) for j in range(n) if i != j]
-        for i, j in pairs:
-            a, b, t = sym_schedule("a", n), sym_schedule("b", n), z3.Int("now")
-            ma, mb = sound_rebuilt.merge.merge(Z3, a, b, i, j, t)
-            sa, sb = SOUND.merge.merge(Z3, a, b, i, j, t)
-            dom = z3.And(wf_schedule(a, 2, 1, t), wf_schedule(b, 2, 1, t))
-            same = z3.And(schedule_eq(ma, sa), schedule_eq(mb, sb))
-            assert _proved_equal(z3.And(dom, z3.Not(same))), (n, i, j)
+def test_sound_is_the_composition_the_mutants_change() -> None:
+    # One definition: sound's rules are rule_parts' compositions with the default
+    # clauses (not a second, hand-written copy), so a mutant differs from sound in
+    # exactly the clause it swaps.  (When sound was moved there, z3 proved the
+    # composition equal to the hand-written rules on every input, n = 1, 2, 3.)
+    from mrtm.model import rule_parts
+
+    for fn, maker in ((SOUND.expiry.expire, "expire_fn"), (SOUND.merge.merge, "merge_fn")):
+        assert fn.__module__ == rule_parts.__name__
+        assert fn.__qualname__.startswith(f"{maker}.<locals>.")
+    assert newer(PY, rule_parts.expired_receipt(0, 5), idle_receipt(0, timestamp=5))
+    assert not SOUND_ORDER(PY, idle_receipt(0, timestamp=4), idle_receipt(0, timestamp=5))
+    for name, mutant in MUTANTS.items():  # each mutant swaps a clause of one rule only
+        same_expiry = mutant.expiry is EXPIRY_RULES["sound"]
+        same_merge = mutant.merge is SOUND.merge
+        assert same_expiry != same_merge, name
 
 
 # ------------------------------------------- each mutant differs from sound

@@ -25,10 +25,10 @@ from mrtm.model import (
     Tick,
     UnknownNameError,
     charger,
+    expired_receipt,
     get_profile,
 )
 from mrtm.model.receipt import NO_PLACE
-from mrtm.model.rules import expired_receipt
 from mrtm.properties import (
     check,
     expected_verdicts,
