@@ -26,6 +26,7 @@ from typing import Any
 from hypothesis import HealthCheck, Phase, find, settings
 from hypothesis import strategies as st
 from hypothesis.errors import Flaky, NoSuchExample, Unsatisfiable
+from hypothesis.internal.conjecture import engine as _hypothesis_engine
 from hypothesis.stateful import RuleBasedStateMachine, invariant, precondition, rule
 
 from mrtm.model import (
@@ -65,6 +66,12 @@ SETTINGS: dict[str, settings] = {
 }
 for _name, _s in SETTINGS.items():
     settings.register_profile(f"mrtm-{_name}", _s)
+
+# Hypothesis stops shrinking after 300 s of wall-clock time (made monkeypatchable for
+# this): on a slow or loaded machine a counterexample would come out longer.  mrtm's
+# results must not depend on the clock, so shrinking is bounded by Hypothesis's count
+# of shrinks (MAX_SHRINKS) alone; mrtm check's own cap (--budget) still applies.
+_hypothesis_engine.MAX_SHRINKING_SECONDS = 10**9
 
 
 def get_settings(name: str) -> settings:

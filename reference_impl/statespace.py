@@ -123,7 +123,7 @@ def _decode(row, n, cap, fvals, I, D, E, C, A, R, S):  # type: ignore[no-untyped
             I[h, k, 0] = row[pos]
             I[h, k, 1] = row[pos + 1]
             I[h, k, 2] = row[pos + 2]
-            a = row[pos + 3]
+            a = np.int64(row[pos + 3])  # (int16 arithmetic would overflow in Python)
             I[h, k, 3] = _NO_TIME if a < 0 else clock - a
             I[h, k, 4] = row[pos + 4]
             D[h, k] = fvals[row[pos + 5]]

@@ -94,7 +94,8 @@ def test_broken_example_rule_is_caught() -> None:
 
 def test_sound_holds_everywhere_none_vacuous() -> None:
     report = check("sound")
-    assert report.seconds < 60
+    # (its time is a benchmark's figure, benchmarks/bench_check.py: never a test's)
+    assert not any("time cap" in v.details for v in report.verdicts)
     table = report.as_table()
     assert set(table) == set(CATALOG)
     assert all(v == "holds" for v in table.values()), table

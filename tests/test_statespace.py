@@ -226,3 +226,57 @@ def test_cli_reports_a_drifted_count(monkeypatch, capsys):
     monkeypatch.setattr(statespace, "pinned_spaces", lambda: {"sound": {"n2-thr1": 7}})
     assert main(["space", "--robots", "2"]) == 1
     assert "DRIFT" in capsys.readouterr().out
+
+
+# ------------------------------------------------------ the source, interpreted
+
+
+def _interpreted_explorer(monkeypatch):
+    """Every compiled function of the explorer replaced by its Python source (the
+    successor function over the compiled kernels), so that coverage sees the code and
+    a numba semantic difference would show (the two must find the same space)."""
+    import types
+
+    import numpy as np
+
+    from mrtm.reference_impl import kernels, statespace
+
+    for name in ("_hash", "_lookup", "_rehash", "_code", "_decode", "_encode",
+                 "_next_level", "_clear", "_grow", "_insert", "_seed"):  # fmt: skip
+        monkeypatch.setattr(statespace, name, getattr(statespace, name).py_func)
+
+    def python_successors(profile, params):
+        k = kernels.compile_profile(profile, params)
+        namespace = dict(statespace.__dict__)
+        namespace.update(expire=k.expire, merge=k.merge, turn=k.turn, heartbeat=k.heartbeat)
+        return types.FunctionType(statespace.successors.__code__, namespace, "successors")
+
+    monkeypatch.setattr(kernels, "compile_explorer", python_successors)
+    return np.errstate(over="ignore")  # the hash wraps around 2**64 on purpose
+
+
+@pytest.mark.parametrize(("profile", "threshold"), [("sound", 1), ("authors", 2)])
+def test_the_explorer_source_interpreted_finds_the_same_space(monkeypatch, profile, threshold):
+    compiled_space = compiled(profile, 2, threshold, edges=True)
+    with _interpreted_explorer(monkeypatch):
+        python_space_ = compiled(profile, 2, threshold, edges=True)
+    assert (python_space_.rows == compiled_space.rows).all()
+    assert python_space_.levels == compiled_space.levels
+    assert python_space_.transitions == compiled_space.transitions
+    for a, b in zip(python_space_.edges, compiled_space.edges, strict=True):
+        assert (a == b).all()
+
+
+def test_the_interpreted_explorer_hits_its_limits(monkeypatch):
+    reference = compiled("sound", 2, None, horizon=1)
+    with _interpreted_explorer(monkeypatch):
+        capped = compiled("sound", 2, 1, max_states=20)
+        assert capped.capped and 20 < capped.states < 40
+        # a drain makes new energies every iteration: the float table overflows
+        with pytest.raises(ValueError, match="unbounded"):
+            explore_space(
+                PROFILES["sound"], _params(2, 1, alpha=0.01, gamma=0.02), _rows(2),
+                max_floats=4,
+            )  # fmt: skip
+        off = explore_space(PROFILES["sound"], _params(2, None), _rows(2), horizon=1)
+    assert off.exhausted and off.states == reference.states
