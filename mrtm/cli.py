@@ -16,6 +16,7 @@ from collections.abc import Sequence
 
 from mrtm import __version__
 from mrtm.model.errors import MrtmError
+from mrtm.model.outputs import guard_interrupts, quiet_finalizers
 
 #: Modules that contribute subcommands, in the order ``--help`` lists them.
 COMMAND_MODULES = (
@@ -61,6 +62,7 @@ EXIT_INTERRUPTED = 130
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    guard_interrupts()
     parser = build_parser()
     try:
         args = parser.parse_args(argv)
@@ -76,6 +78,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say(f"{name}: error: {exc}")
         return getattr(exc, "exit_code", EXIT_USAGE)
     except KeyboardInterrupt:
+        quiet_finalizers()
         _say(f"{name}: interrupted (what finished is kept)")
         return EXIT_INTERRUPTED
     except OSError as exc:  # a file or folder the user named: unreadable, unwritable, full

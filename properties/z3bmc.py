@@ -71,6 +71,7 @@ from mrtm.model import (
     Tick,
     machine,
 )
+from mrtm.model.outputs import quiet_finalizers
 
 from .explore import Found
 from .monitors import Monitor, run_monitor
@@ -888,6 +889,8 @@ def _child(conn: Any, *args: Any) -> None:
         snap = run_for_check(*args, report=lambda s: conn.send((s, False)))
         conn.send((snap, True))
     except BaseException as exc:
+        if isinstance(exc, KeyboardInterrupt):
+            quiet_finalizers()
         conn.send(_error(exc))
     finally:
         conn.close()

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import types
 from pathlib import Path
 
 import pytest
@@ -369,3 +370,40 @@ def test_odd_link_files_end_in_one_line(tmp_path: Path, capsys: pytest.CaptureFi
         err = capsys.readouterr().err
         assert code == 2, name
         assert err.count("\n") == 1 and "Traceback" not in err, (name, err)
+
+
+def test_after_ctrl_c_finalizer_noise_is_dropped_and_the_rest_kept() -> None:
+    from mrtm.model import outputs
+    from mrtm.model.outputs import quiet_finalizers
+
+    seen = []
+    saved, sys.__unraisablehook__ = sys.__unraisablehook__, seen.append
+    old_hook = sys.unraisablehook
+    try:
+        quiet_finalizers()
+
+        class Half:
+            def __del__(self) -> None:
+                raise AttributeError("no ctx: built half-way when Ctrl-C landed")
+
+        Half()  # its finalizer's error is dropped
+        assert seen == []
+
+        def other() -> None: ...
+
+        sys.unraisablehook(types.SimpleNamespace(object=other, exc_type=ValueError))
+        assert len(seen) == 1  # anything that is not a finalizer still reaches stderr
+        # a Ctrl-C swallowed in a finalizer is raised again in the main thread
+        raised = []
+        real, outputs._thread.interrupt_main = outputs._thread.interrupt_main, (
+            lambda *a: raised.append(True)
+        )
+        try:
+            sys.unraisablehook(types.SimpleNamespace(object=other, exc_type=KeyboardInterrupt))
+        finally:
+            outputs._thread.interrupt_main = real
+        assert raised == [True] and len(seen) == 1
+    finally:
+        sys.__unraisablehook__ = saved
+        sys.unraisablehook = old_hook
+        outputs._INTERRUPTED[0] = False
