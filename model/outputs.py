@@ -17,6 +17,7 @@ import math
 import os
 import sys
 import tempfile
+import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -200,7 +201,11 @@ def guard_interrupts() -> None:
 
     def hook(unraisable: Any) -> None:
         if unraisable.exc_type is KeyboardInterrupt:
-            _thread.interrupt_main()
+            # from another thread, a moment later: raised while this hook still runs,
+            # the interrupt would be "ignored" once more
+            later = threading.Timer(0.05, _thread.interrupt_main)
+            later.daemon = True
+            later.start()
             return
         if _INTERRUPTED[0] and getattr(unraisable.object, "__name__", "") == "__del__":
             return

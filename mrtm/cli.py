@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import ctypes
 import importlib
 import os
 import sys
@@ -63,11 +64,13 @@ EXIT_INTERRUPTED = 130
 
 def main(argv: Sequence[str] | None = None) -> int:
     guard_interrupts()
-    parser = build_parser()
-    try:
+    try:  # a Ctrl-C while the commands load (seconds on a slow machine) is a stop too
+        parser = build_parser()
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE
+    except KeyboardInterrupt:
+        return interrupted(argv)
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_USAGE
@@ -78,9 +81,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say(f"{name}: error: {exc}")
         return getattr(exc, "exit_code", EXIT_USAGE)
     except KeyboardInterrupt:
-        quiet_finalizers()
-        _say(f"{name}: interrupted (what finished is kept)")
-        return EXIT_INTERRUPTED
+        return _stopped(name)
     except OSError as exc:  # a file or folder the user named: unreadable, unwritable, full
         where = f": {exc.filename}" if exc.filename else ""
         _say(f"{name}: error: {exc.strerror or exc}{where}")
@@ -92,6 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say(f"{name}: error: the input is too large or too deeply nested ({type(exc).__name__})")
         return EXIT_USAGE
     except Exception as exc:  # a bug, not the user's fault: one line, the traceback on request
+        if _is_interrupt(exc):
+            return _stopped(name)
         if os.environ.get("MRTM_DEBUG"):
             raise
         where = _user_frame(exc)
@@ -106,6 +109,37 @@ def main(argv: Sequence[str] | None = None) -> int:
             "(a bug in mrtm; MRTM_DEBUG=1 shows the traceback)"
         )
         return EXIT_INTERNAL
+
+
+def forget_interrupt() -> None:
+    """Tell CPython that the Ctrl-C was handled, so that the exit code is ours (130).
+
+    A Ctrl-C that lands while ``exec`` runs a string (``dataclasses`` builds every
+    ``__init__`` so, at import) leaves CPython's "unhandled KeyboardInterrupt" flag
+    set even when the exception is caught, and the process then dies of SIGINT at
+    exit (-2).  The flag is cleared at the start of the next ``exec`` of a string.
+    """
+    exec("pass")  # noqa: S102  (a constant: nothing read from a file)
+
+
+def interrupted(argv: Sequence[str] | None = None) -> int:
+    """Say that the command named in ``argv`` was stopped before it began; 130."""
+    words = [w for w in (sys.argv[1:] if argv is None else argv) if not w.startswith("-")]
+    return _stopped(" ".join(["mrtm", *words[:1]]))
+
+
+def _stopped(name: str) -> int:
+    quiet_finalizers()
+    forget_interrupt()
+    _say(f"{name}: interrupted (what finished is kept)")
+    return EXIT_INTERRUPTED
+
+
+def _is_interrupt(exc: BaseException) -> bool:
+    """A Ctrl-C that a library turned into another error: ctypes (z3's bindings)
+    reports one that lands while it converts an argument as ``ArgumentError:
+    argument 1: KeyboardInterrupt``."""
+    return isinstance(exc, ctypes.ArgumentError) and "KeyboardInterrupt" in str(exc)
 
 
 def _user_frame(exc: BaseException) -> str | None:

@@ -92,6 +92,7 @@ from .z3ops import (
     decode_schedule,
     decode_value,
     receipt_eq,
+    solve,
     sym_receipt,
     sym_schedule,
     wf_receipt,
@@ -437,7 +438,7 @@ def _solve(assertions: Sequence[Any], rlimit: int) -> tuple[Any, z3.ModelRef | N
     s = z3.Solver()
     s.set("rlimit", rlimit)
     s.add(*assertions)
-    r = s.check()
+    r = solve(s)
     if r == z3.sat:
         return r, s.model(), ""
     return r, None, s.reason_unknown() if r == z3.unknown else ""

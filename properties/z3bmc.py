@@ -75,7 +75,7 @@ from mrtm.model.outputs import quiet_finalizers
 
 from .explore import Found
 from .monitors import Monitor, run_monitor
-from .z3ops import Z3, decode_value, receipt_eq, schedule_eq, sym_schedule
+from .z3ops import Z3, decode_value, receipt_eq, schedule_eq, solve, sym_schedule
 
 #: Properties the BMC decides, and the witnesses it looks for.
 BMC_PROPERTIES = ("no_double_pick", "owner_authority", "charger_exclusive", "no_stale_resurrection")
@@ -701,7 +701,7 @@ def _solve(
             return z3.unknown, None
         s.set("timeout", ms)
     s.add(*assertions)
-    r = s.check(goal)
+    r = solve(s, goal)
     return r, (s.model() if r == z3.sat else None)
 
 

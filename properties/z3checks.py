@@ -31,6 +31,7 @@ from .z3ops import (
     decode_schedule,
     decode_value,
     schedule_eq,
+    solve,
     sym_receipt,
     sym_schedule,
     wf_receipt,
@@ -68,12 +69,12 @@ def _solve(goal_negation: Any, rlimit: int, nice: Any) -> tuple[str, z3.ModelRef
     s.set("rlimit", rlimit)
     s.add(goal_negation)
     t0 = time.perf_counter()
-    r = s.check()
+    r = solve(s)
     dt = time.perf_counter() - t0
     if r == z3.sat:
         model = s.model()
         s.add(nice)
-        if s.check() == z3.sat:
+        if solve(s) == z3.sat:
             model = s.model()
         return "sat", model, dt
     if r == z3.unsat:

@@ -46,6 +46,25 @@ T = TypeVar("T")
 _FIELDS = ("task", "location", "prev_location", "timestamp", "priority", "distance")
 
 
+#: What z3 answers when a Ctrl-C lands inside a query: it catches SIGINT itself and
+#: returns ``unknown``, so Python never sees the interrupt.
+_KEYBOARD = "interrupted from keyboard"
+
+
+def solve(solver: z3.Solver, *assumptions: Any) -> Any:
+    """``solver.check(*assumptions)``, with a Ctrl-C raised as :class:`KeyboardInterrupt`.
+
+    z3 swallows a SIGINT that lands during a query and answers ``unknown``; left
+    alone, an interrupted ``mrtm check`` carries on and reports the query as
+    unanswered, so a verdict would depend on when the user pressed Ctrl-C.  Every
+    query of the project goes through here.
+    """
+    r = solver.check(*assumptions)
+    if r == z3.unknown and solver.reason_unknown() == _KEYBOARD:
+        raise KeyboardInterrupt
+    return r
+
+
 def _is_expr(x: Any) -> bool:
     return isinstance(x, z3.ExprRef)
 
@@ -280,6 +299,7 @@ __all__ = [
     "decode_value",
     "receipt_eq",
     "schedule_eq",
+    "solve",
     "sym_receipt",
     "sym_schedule",
     "wf_receipt",

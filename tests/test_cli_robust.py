@@ -16,8 +16,10 @@ import signal
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import types
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -50,16 +52,29 @@ def _mrtm(*args: str, **kw: object) -> subprocess.Popen[str]:
     )
 
 
+def _loaded(pid: int, library: str) -> bool:
+    try:
+        return library in Path(f"/proc/{pid}/maps").read_text()
+    except OSError:
+        return True  # no /proc here, or the process ended: do not wait for it
+
+
 def _interrupt(
-    args: list[str], after: float, until: Path | None = None
+    args: list[str],
+    after: float,
+    until: Path | Callable[[], bool] | None = None,
+    loaded: str | None = None,
 ) -> tuple[int, str, float]:
     """Ctrl-C ``after`` seconds (or once ``until`` exists and is not empty: a cold
-    compile cache can make the first trial wait for its kernels)."""
+    compile cache can make the first trial wait for its kernels; ``after`` counts from
+    the moment the process has loaded the shared library ``loaded``, if given)."""
     p = _mrtm(*args)
-    time.sleep(after)
     deadline = time.monotonic() + 120
+    while loaded is not None and time.monotonic() < deadline and not _loaded(p.pid, loaded):
+        time.sleep(0.01)
+    time.sleep(after)
     while until is not None and time.monotonic() < deadline and p.poll() is None:
-        if until.exists() and until.stat().st_size > 0:
+        if until() if callable(until) else until.exists() and until.stat().st_size > 0:
             break
         time.sleep(0.2)
     t = time.perf_counter()
@@ -89,11 +104,57 @@ def test_ctrl_c_keeps_finished_trials_and_a_rerun_resumes(tmp_path: Path) -> Non
     # a torn last line (as after kill -9) is dropped on resume, and the resume is said
     with (out / "trials.jsonl").open("a") as f:
         f.write('{"experiment": 1, "tri')
-    code, err, _ = _interrupt(args, 3.0)
+    size = (out / "trials.jsonl").stat().st_size
+    # stopped once it has written a trial of its own, so after it said what it resumed
+    code, err, _ = _interrupt(args, 1.0, until=lambda: (out / "trials.jsonl").stat().st_size > size)
     assert code == 130
     assert f"resumed {len(kept)} of 2400 trials" in err and "1 torn line(s) dropped" in err
     lines = (out / "trials.jsonl").read_text().splitlines()
     assert all(json.loads(line) for line in lines) and len(lines) >= len(kept)
+
+
+@pytest.mark.parametrize("after", [0.0, 0.1, 0.3, 0.6, 1.0, 1.6, 2.4])
+def test_ctrl_c_while_mrtm_starts_is_a_clean_stop(after: float) -> None:
+    # the loading of the commands takes seconds on a slow machine; a Ctrl-C landing
+    # inside a dataclass's generated code died of SIGINT (-2), one inside z3's
+    # ctypes argument conversion was an "internal error", one inside a z3 query
+    # was swallowed by z3 and the check went on.  Timed from the loading of pyexpat (networkx,
+    # the first thing mrtm.model imports, loads it; coverage's start-up hook in site
+    # does not): a Ctrl-C before that, while Python itself starts, is Python's.
+    code, err, took = _interrupt(["check", "--profile", "sound"], after, loaded="pyexpat")
+    assert code == 130 and took < STOP_BOUND, err
+    assert err.strip().splitlines()[-1] == "mrtm check: interrupted (what finished is kept)"
+    assert "Traceback" not in err
+
+
+def test_a_ctrl_c_that_a_library_wrapped_is_still_a_stop(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import ctypes
+
+    import mrtm.reference_impl.commands as commands
+
+    def cut(args: object) -> int:
+        raise ctypes.ArgumentError("argument 1: KeyboardInterrupt: ")
+
+    monkeypatch.setattr(commands, "cmd_simulate", cut)
+    assert main(["simulate", "--iterations", "5"]) == 130
+    assert capsys.readouterr().err.strip() == "mrtm simulate: interrupted (what finished is kept)"
+
+
+def test_a_ctrl_c_inside_a_z3_query_stops_the_check() -> None:
+    import z3
+
+    from mrtm.properties.z3ops import solve
+
+    x = [z3.Int(f"x{i}") for i in range(60)]
+    s = z3.Solver()
+    s.add(z3.Distinct(x), *[z3.And(v >= 0, v < 59) for v in x])  # pigeonhole: hard
+    threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    t = time.perf_counter()
+    with pytest.raises(KeyboardInterrupt):
+        solve(s)  # z3 answers "unknown" to the SIGINT; solve raises it again
+    assert time.perf_counter() - t < 30
 
 
 def test_ctrl_c_stops_check_and_leaves_no_process_behind() -> None:
@@ -222,56 +283,124 @@ def _argv(tmp: Path) -> st.SearchStrategy[list[str]]:
     # their valid runs are tested above and in the command tests.
     bad_budget = st.sampled_from(["nan", "-1", "0", "inf", "x"])
     return st.one_of(
-        st.tuples(st.just("simulate"), st.lists(st.one_of(
-            st.tuples(st.just("--iterations"), _SMALL),
-            st.tuples(st.sampled_from(["--robots", "--treasures", "--seed", "--expiration",
-                                       "--frames"]), n),
-            st.tuples(st.sampled_from(["--range", "--energy"]), n),
-            st.tuples(st.sampled_from(["--profile", "--rule"]), _NAMES),
-            st.tuples(st.sampled_from(["--json", "--links", "--render"]), p),
-            st.tuples(st.just("--engine"), st.sampled_from(["fast", "model", "gpu"])),
-        ), max_size=4).map(lambda xs: [("--iterations", "3"), *xs])),
-        st.tuples(st.just("reproduce"), st.lists(st.one_of(
-            st.tuples(st.sampled_from(["--trials", "--jobs", "--seed"]), n),
-            st.tuples(st.just("--experiments"), st.sampled_from(["1", "7", "all", "", "1,x"])),
-            st.tuples(st.sampled_from(["--out", "--json"]), p),
-            st.tuples(st.sampled_from(["--profile", "--rule"]), _NAMES),
-        ), max_size=3).map(lambda xs: [*xs, ("--iterations", "0")])),
-        st.tuples(st.just("check"), st.lists(st.one_of(
-            st.tuples(st.sampled_from(["--profile", "--rule"]), _NAMES),
-            st.tuples(st.sampled_from(["--json", "--junit", "--traces"]), p),
-            st.tuples(st.just("--expiration"), n),
-            st.tuples(st.just("--settings"), st.sampled_from(["ci", "dev", "zzz"])),
-        ), max_size=3).flatmap(lambda xs: bad_budget.map(lambda b: [*xs, ("--budget", b)]))),
-        st.tuples(st.just("compare"), st.tuples(_NAMES, _NAMES).flatmap(lambda ab: st.lists(
+        st.tuples(
+            st.just("simulate"),
+            st.lists(
+                st.one_of(
+                    st.tuples(st.just("--iterations"), _SMALL),
+                    st.tuples(
+                        st.sampled_from(
+                            ["--robots", "--treasures", "--seed", "--expiration", "--frames"]
+                        ),
+                        n,
+                    ),
+                    st.tuples(st.sampled_from(["--range", "--energy"]), n),
+                    st.tuples(st.sampled_from(["--profile", "--rule"]), _NAMES),
+                    st.tuples(st.sampled_from(["--json", "--links", "--render"]), p),
+                    st.tuples(st.just("--engine"), st.sampled_from(["fast", "model", "gpu"])),
+                ),
+                max_size=4,
+            ).map(lambda xs: [("--iterations", "3"), *xs]),
+        ),
+        st.tuples(
+            st.just("reproduce"),
+            st.lists(
+                st.one_of(
+                    st.tuples(st.sampled_from(["--trials", "--jobs", "--seed"]), n),
+                    st.tuples(
+                        st.just("--experiments"), st.sampled_from(["1", "7", "all", "", "1,x"])
+                    ),
+                    st.tuples(st.sampled_from(["--out", "--json"]), p),
+                    st.tuples(st.sampled_from(["--profile", "--rule"]), _NAMES),
+                ),
+                max_size=3,
+            ).map(lambda xs: [*xs, ("--iterations", "0")]),
+        ),
+        st.tuples(
+            st.just("check"),
+            st.lists(
+                st.one_of(
+                    st.tuples(st.sampled_from(["--profile", "--rule"]), _NAMES),
+                    st.tuples(st.sampled_from(["--json", "--junit", "--traces"]), p),
+                    st.tuples(st.just("--expiration"), n),
+                    st.tuples(st.just("--settings"), st.sampled_from(["ci", "dev", "zzz"])),
+                ),
+                max_size=3,
+            ).flatmap(lambda xs: bad_budget.map(lambda b: [*xs, ("--budget", b)])),
+        ),
+        st.tuples(
+            st.just("compare"),
+            st.tuples(_NAMES, _NAMES).flatmap(
+                lambda ab: st.lists(
+                    st.one_of(
+                        st.tuples(
+                            st.sampled_from(["--trials", "--iterations", "--jobs", "--seed"]), n
+                        ),
+                        st.tuples(st.sampled_from(["--json", "--traces"]), p),
+                    ),
+                    max_size=2,
+                ).flatmap(
+                    lambda xs: bad_budget.map(
+                        lambda b: [("", ab[0]), ("", ab[1]), *xs, ("--budget", b)]
+                    )
+                )
+            ),
+        ),
+        st.tuples(
+            st.just("replay"),
+            st.tuples(
+                p,
+                st.lists(
+                    st.one_of(
+                        st.tuples(
+                            st.sampled_from(["--world"]), st.sampled_from(["model", "sim", "moon"])
+                        ),
+                        st.tuples(st.sampled_from(["--json", "--render", "--trace-out"]), p),
+                        st.tuples(
+                            st.sampled_from(["--iterations", "--frames", "--max-rows"]), _SMALL
+                        ),
+                        st.tuples(st.just("--seed"), n),
+                        st.tuples(st.sampled_from(["--rule", "--profile"]), _NAMES),
+                    ),
+                    max_size=3,
+                ),
+            ).map(
+                lambda t: [
+                    ("", t[0]),
+                    ("--iterations", "20"),
+                    ("--frames", "2"),
+                    ("--quiet", ""),
+                    *t[1],
+                ]
+            ),
+        ),
+        st.tuples(
+            st.just("shrink"),
+            st.tuples(
+                p,
+                st.lists(
+                    st.one_of(
+                        st.tuples(st.just("-o"), p),
+                        st.tuples(st.just("--mode"), st.sampled_from(["fair", "all", "none"])),
+                        st.tuples(st.just("--rule"), _NAMES),
+                        st.tuples(st.just("--budget"), bad_budget),
+                    ),
+                    max_size=2,
+                ),
+            ).map(lambda t: [("", t[0]), ("--budget", "0.05"), *t[1]]),
+        ),
+        st.tuples(
+            st.just("trace"),
             st.one_of(
-                st.tuples(st.sampled_from(["--trials", "--iterations", "--jobs", "--seed"]), n),
-                st.tuples(st.sampled_from(["--json", "--traces"]), p),
-            ), max_size=2).flatmap(lambda xs: bad_budget.map(
-                lambda b: [("", ab[0]), ("", ab[1]), *xs, ("--budget", b)])))),
-        st.tuples(st.just("replay"), st.tuples(p, st.lists(st.one_of(
-            st.tuples(st.sampled_from(["--world"]), st.sampled_from(["model", "sim", "moon"])),
-            st.tuples(st.sampled_from(["--json", "--render", "--trace-out"]), p),
-            st.tuples(st.sampled_from(["--iterations", "--frames", "--max-rows"]), _SMALL),
-            st.tuples(st.just("--seed"), n),
-            st.tuples(st.sampled_from(["--rule", "--profile"]), _NAMES),
-        ), max_size=3)).map(
-            lambda t: [("", t[0]), ("--iterations", "20"), ("--frames", "2"), ("--quiet", ""),
-                       *t[1]])),
-        st.tuples(st.just("shrink"), st.tuples(p, st.lists(st.one_of(
-            st.tuples(st.just("-o"), p),
-            st.tuples(st.just("--mode"), st.sampled_from(["fair", "all", "none"])),
-            st.tuples(st.just("--rule"), _NAMES),
-            st.tuples(st.just("--budget"), bad_budget),
-        ), max_size=2)).map(lambda t: [("", t[0]), ("--budget", "0.05"), *t[1]])),
-        st.tuples(st.just("trace"), st.one_of(
-            st.tuples(st.just("show"), p).map(lambda t: [("", t[0]), ("", t[1])]),
-            st.tuples(st.just("validate"), p).map(lambda t: [("", t[0]), ("", t[1])]),
-            st.tuples(st.just("export"), p, p).map(
-                lambda t: [("", t[0]), ("--itf", t[1]), ("-o", t[2])]),
-            st.just([("", "corpus"), ("--budget", "nan")]),
-            st.just([("", "nope")]),
-        )),
+                st.tuples(st.just("show"), p).map(lambda t: [("", t[0]), ("", t[1])]),
+                st.tuples(st.just("validate"), p).map(lambda t: [("", t[0]), ("", t[1])]),
+                st.tuples(st.just("export"), p, p).map(
+                    lambda t: [("", t[0]), ("--itf", t[1]), ("-o", t[2])]
+                ),
+                st.just([("", "corpus"), ("--budget", "nan")]),
+                st.just([("", "nope")]),
+            ),
+        ),
     ).map(lambda cmd: [cmd[0], *(tok for pair in cmd[1] for tok in _tokens(pair))])
 
 
@@ -393,16 +522,19 @@ def test_after_ctrl_c_finalizer_noise_is_dropped_and_the_rest_kept() -> None:
 
         sys.unraisablehook(types.SimpleNamespace(object=other, exc_type=ValueError))
         assert len(seen) == 1  # anything that is not a finalizer still reaches stderr
-        # a Ctrl-C swallowed in a finalizer is raised again in the main thread
-        raised = []
-        real, outputs._thread.interrupt_main = outputs._thread.interrupt_main, (
-            lambda *a: raised.append(True)
-        )
-        try:
-            sys.unraisablehook(types.SimpleNamespace(object=other, exc_type=KeyboardInterrupt))
-        finally:
-            outputs._thread.interrupt_main = real
-        assert raised == [True] and len(seen) == 1
+
+        # a Ctrl-C swallowed in a finalizer is raised again in the main thread, after
+        # the hook has returned (raised in the hook, it would be lost once more)
+        class Cut:
+            def __del__(self) -> None:
+                raise KeyboardInterrupt
+
+        deadline = time.monotonic() + 30
+        with pytest.raises(KeyboardInterrupt):
+            Cut()
+            while time.monotonic() < deadline:
+                time.sleep(0.01)
+        assert len(seen) == 1
     finally:
         sys.__unraisablehook__ = saved
         sys.unraisablehook = old_hook
