@@ -17,7 +17,14 @@ from .errors import (
     RuleError,
     UnknownNameError,
 )
-from .iteration import Environment, iteration_steps
+from .iteration import (
+    Env,
+    Environment,
+    environment_choices,
+    iteration_steps,
+    link_choices,
+    subsets,
+)
 from .ops import PY, Ops, PyOps
 from .receipt import (
     CHARGER_TASKS,
@@ -82,8 +89,12 @@ from .system import (
 )
 
 __all__ = [
+    "Env",
     "Environment",
+    "environment_choices",
     "iteration_steps",
+    "link_choices",
+    "subsets",
     "ACTION_TYPES",
     "CHARGER_TASKS",
     "COLLECTION",

@@ -12,11 +12,13 @@ explicit-state checkers (the environment is a choice) expand an iteration with
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from itertools import combinations
 from typing import Protocol
 
 from .connectivity import neighbours
-from .receipt import movement_target
+from .receipt import TRAVEL_TASKS, movement_target
 from .system import (
     Act,
     Action,
@@ -85,3 +87,52 @@ def iteration_steps(
         yield action, s
     s = model.step(s, Tick())
     yield Tick(), s
+
+
+# ------------------------------------------------- the checkers' environment choices
+
+
+@dataclass(frozen=True, slots=True)
+class Env:
+    """One iteration's environment choice, as the explicit-state checkers make it:
+    which links are up, which travelling robots arrive, who falls silent for good."""
+
+    links: tuple[tuple[int, int], ...] = ()
+    arrivals: frozenset[int] = frozenset()
+    silence: frozenset[int] = frozenset()
+
+
+def subsets(items: Sequence[int]) -> list[tuple[int, ...]]:
+    """Every subset of ``items``, by size, then in :func:`itertools.combinations` order
+    (the order every explorer enumerates choices in, so that breadth-first searches
+    discover states in one order)."""
+    return [c for r in range(len(items) + 1) for c in combinations(items, r)]
+
+
+def link_choices(n: int) -> tuple[tuple[tuple[int, int], ...], ...]:
+    """Every link set of ``n`` robots (:func:`subsets` of the pairs ``i < j``)."""
+    return tuple(subsets(list(combinations(range(n), 2))))  # type: ignore[arg-type]
+
+
+def environment_choices(state: State, max_silent: int) -> list[Env]:
+    """Every environment choice in ``state``, in the explorers' order: silence (none
+    first, then one more robot, while fewer than ``max_silent`` are silent), then the
+    links (none touching a silent robot), then the arrivals (travelling robots)."""
+    n = len(state.robots)
+    silent = [k for k in range(n) if state.robots[k].silent]
+    talking = [k for k in range(n) if not state.robots[k].silent]
+    travelling = [
+        k for k in range(n) if state.robots[k].alive and state.own(k).task in TRAVEL_TASKS
+    ]
+    silences: list[frozenset[int]] = [frozenset()]
+    if len(silent) < max_silent:
+        silences += [frozenset({k}) for k in talking]
+    arrival_sets = [frozenset(c) for c in subsets(travelling)]
+    out = []
+    for sil in silences:
+        quiet = set(silent) | sil
+        for links in link_choices(n):
+            if any(a in quiet or b in quiet for a, b in links):
+                continue
+            out += [Env(links, arr, sil) for arr in arrival_sets]
+    return out

@@ -16,31 +16,23 @@ do something.  There is no geometry: a robot's distance to a place is a fixed ta
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from itertools import combinations
+from dataclasses import dataclass
 
 from mrtm.model import (
     COLLECTION,
     NO_PLACE,
     TRAVEL_TASKS,
     Action,
+    Env,
     Model,
     Params,
     Profile,
     State,
     Tick,
     charger,
+    environment_choices,
     iteration_steps,
 )
-
-
-@dataclass(frozen=True, slots=True)
-class Env:
-    """One iteration's environment choice."""
-
-    links: tuple[tuple[int, int], ...] = ()
-    arrivals: frozenset[int] = frozenset()
-    silence: frozenset[int] = frozenset()
 
 
 @dataclass(frozen=True)
@@ -85,14 +77,6 @@ class IterationModel:
 
     model: Model
     scenario: Scenario
-    link_choices: tuple[tuple[tuple[int, int], ...], ...] = field(init=False)
-
-    def __post_init__(self) -> None:
-        n = self.model.params.n_robots
-        pairs = list(combinations(range(n), 2))
-        self.link_choices = tuple(
-            tuple(c) for r in range(len(pairs) + 1) for c in combinations(pairs, r)
-        )
 
     @staticmethod
     def of(profile: Profile, scenario: Scenario) -> IterationModel:
@@ -103,27 +87,7 @@ class IterationModel:
         return [self.model.init_state(self.scenario.initial_links)]
 
     def actions(self, state: State) -> list[Env]:
-        n = self.model.params.n_robots
-        silent = [k for k in range(n) if state.robots[k].silent]
-        talking = [k for k in range(n) if not state.robots[k].silent]
-        travelling = [
-            k for k in range(n) if state.robots[k].alive and state.own(k).task in TRAVEL_TASKS
-        ]
-        silences: list[frozenset[int]] = [frozenset()]
-        if len(silent) < self.scenario.max_silent:
-            silences += [frozenset({k}) for k in talking]
-        arrival_sets = [
-            frozenset(c) for r in range(len(travelling) + 1) for c in combinations(travelling, r)
-        ]
-        out = []
-        for sil in silences:
-            quiet = set(silent) | sil
-            for links in self.link_choices:
-                if any(a in quiet or b in quiet for a, b in links):
-                    continue
-                for arr in arrival_sets:
-                    out.append(Env(links, arr, sil))
-        return out
+        return environment_choices(state, self.scenario.max_silent)
 
     def next_state(self, state: State, env: Env) -> State:
         steps = self.steps(state, env)

@@ -37,7 +37,17 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from mrtm.model import COLLECTION, NO_PLACE, NO_TIME, TRAVEL_TASKS, Params, Profile
+from mrtm.model import (
+    COLLECTION,
+    NO_PLACE,
+    NO_TIME,
+    TRAVEL_TASKS,
+    Env,
+    Params,
+    Profile,
+    link_choices,
+    subsets,
+)
 from mrtm.model.receipt import initial_schedule
 
 #: The most robots a search handles (a state has 2^(n(n-1)/2) link sets).
@@ -482,33 +492,14 @@ def space_key(n: int, threshold: int | None) -> str:
     return f"n{n}-thr{'off' if threshold is None else threshold}"
 
 
-def link_choices(n: int) -> tuple[tuple[tuple[int, int], ...], ...]:
-    """Every link set of ``n`` robots, by size then in combinations order (the Python
-    explorer's order)."""
-    pairs = list(combinations(range(n), 2))
-    return tuple(tuple(c) for r in range(len(pairs) + 1) for c in combinations(pairs, r))
-
-
-def _subset_tables(n: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(index, subsets)``: ``subsets[m, k]`` the ``k``-th subset (a position mask) of
-    ``m`` travelling robots in the Python explorer's order, ``index[m]`` its inverse."""
-    subsets = np.full((n + 1, 1 << n), -1, np.int64)
+def _subset_index(n: int) -> np.ndarray:
+    """``index[m, mask]``: the place of a subset (a position mask) of ``m`` travelling
+    robots in the explorers' order (:func:`mrtm.model.subsets`)."""
     index = np.full((n + 1, 1 << n), -1, np.int64)
     for m in range(n + 1):
-        masks = [sum(1 << q for q in c) for r in range(m + 1) for c in combinations(range(m), r)]
-        subsets[m, : len(masks)] = masks
+        masks = [sum(1 << q for q in c) for c in subsets(range(m))]
         index[m, masks] = np.arange(len(masks))
-    return index, subsets
-
-
-@dataclass(frozen=True)
-class Env:
-    """One environment choice of the search, decoded: who falls silent, the links,
-    which travelling robots arrive."""
-
-    silence: int | None
-    links: tuple[tuple[int, int], ...]
-    arrivals: frozenset[int]
+    return index
 
 
 @dataclass(frozen=True)
@@ -540,9 +531,9 @@ class Space:
         sil, rest = code % (self.n + 1), code // (self.n + 1)
         li, arr = rest % len(choices), rest // len(choices)
         return Env(
-            None if sil == 0 else sil - 1,
             choices[li],
             frozenset(i for i in range(self.n) if (arr >> i) & 1),
+            frozenset() if sil == 0 else frozenset({sil - 1}),
         )
 
     def key(self, index: int) -> tuple[Any, ...]:
@@ -651,7 +642,7 @@ def explore_space(
     masks = np.array([sum(1 << pairs.index(p) for p in c) for c in link_choices(n)], np.int64)
     index = np.empty(len(masks), np.int64)
     index[masks] = np.arange(len(masks))
-    sub_index, subsets = _subset_tables(n)
+    sub_index = _subset_index(n)
     dist = np.ones((n, COLLECTION + 1))
     for i, drow in enumerate(distances[:n]):
         for place, d in drow:

@@ -15,7 +15,7 @@ import pytest
 from mrtm.model import Params
 from mrtm.model.rules import PROFILES
 from mrtm.properties.explore import abstract_key, reachable
-from mrtm.properties.iteration import Env, IterationModel, Scenario, distance_table
+from mrtm.properties.iteration import IterationModel, Scenario, distance_table
 from mrtm.properties.monitors import Ghost
 from mrtm.reference_impl.statespace import (
     MAX_ROBOTS,
@@ -85,8 +85,7 @@ def test_paths_replay_in_the_model():
     for index in range(0, sp.states, max(1, sp.states // 40)):
         s = im.init_states()[0]
         for e in sp.path(index):
-            silence = frozenset() if e.silence is None else frozenset({e.silence})
-            s = im.next_state(s, Env(e.links, e.arrivals, silence))
+            s = im.next_state(s, e)
         assert key(s, ghost)[0] == sp.key(index)
 
 
