@@ -1,11 +1,13 @@
 """Kill rate of the property catalog on the single-clause mutants of ``sound``.
 
-Run: ``python benchmarks/bench_mutants.py [--budget 45] [--only NAME ...] [--json FILE]``
+Run: ``python benchmarks/bench_mutants.py [--budget 300] [--only NAME ...] [--json FILE]``
 checks every mutant of :mod:`mrtm.properties.mutants` with ``mrtm check`` (the
 Python API, default budget and ``ci`` settings) and prints, per mutant, whether it
 was killed (some property ``violated``; ``sound`` expects all to hold), by which
 properties, and the seconds of the check; then the kill rate and the median time.
-One mutant takes up to a minute (2 cores): the whole run takes about half an hour.
+The budget is check's own wall-clock cap: a smaller one (this script's default was
+45 s) leaves the properties of a slow machine's check ``unknown`` and turns kills
+into survivors with the load of the machine.
 
 ``python benchmarks/bench_mutants.py --find`` instead asks z3 (through the Ops
 layer) for a concrete input on which each mutant's rule differs from ``sound``'s
@@ -25,6 +27,7 @@ import z3
 
 from mrtm.model import PY, Receipt, TaskType, get_profile
 from mrtm.properties import check
+from mrtm.properties.check import DEFAULT_BUDGET
 from mrtm.properties.mutants import PART, get_mutant, killed_by, mutant_names
 from mrtm.properties.z3ops import (
     Z3,
@@ -159,7 +162,7 @@ def measure(name: str, budget: float) -> dict[str, Any]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--budget", type=float, default=45.0)
+    ap.add_argument("--budget", type=float, default=DEFAULT_BUDGET)
     ap.add_argument("--only", nargs="*", default=None)
     ap.add_argument("--json", default=None, help="also write the rows as JSON to FILE")
     ap.add_argument("--find", action="store_true", help="print the pinned differing inputs")
