@@ -12,6 +12,7 @@ explicit-state checkers (the environment is a choice) expand an iteration with
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from itertools import combinations
@@ -109,6 +110,7 @@ def subsets(items: Sequence[int]) -> list[tuple[int, ...]]:
     return [c for r in range(len(items) + 1) for c in combinations(items, r)]
 
 
+@functools.cache  # asked for in every state the explorers expand: computed once per n
 def link_choices(n: int) -> tuple[tuple[tuple[int, int], ...], ...]:
     """Every link set of ``n`` robots (:func:`subsets` of the pairs ``i < j``)."""
     return tuple(subsets(list(combinations(range(n), 2))))  # type: ignore[arg-type]

@@ -16,6 +16,8 @@ import sys
 from collections.abc import Sequence
 
 from mrtm import __version__
+from mrtm._stop import EXIT_INTERRUPTED as EXIT_INTERRUPTED  # (130: one of the exit codes below)
+from mrtm._stop import command_name, stopped
 from mrtm.model.errors import MrtmError
 from mrtm.model.outputs import guard_interrupts, quiet_finalizers
 
@@ -59,7 +61,6 @@ def build_parser() -> argparse.ArgumentParser:
 #: bad file, unwritable output, a rule that fails to import), 130 interrupted (Ctrl-C;
 #: what finished is kept), 70 an internal error (a bug in mrtm: please report it).
 EXIT_INTERNAL = 70
-EXIT_INTERRUPTED = 130
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -111,28 +112,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_INTERNAL
 
 
-def forget_interrupt() -> None:
-    """Tell CPython that the Ctrl-C was handled, so that the exit code is ours (130).
-
-    A Ctrl-C that lands while ``exec`` runs a string (``dataclasses`` builds every
-    ``__init__`` so, at import) leaves CPython's "unhandled KeyboardInterrupt" flag
-    set even when the exception is caught, and the process then dies of SIGINT at
-    exit (-2).  The flag is cleared at the start of the next ``exec`` of a string.
-    """
-    exec("pass")  # noqa: S102  (a constant: nothing read from a file)
-
-
 def interrupted(argv: Sequence[str] | None = None) -> int:
     """Say that the command named in ``argv`` was stopped before it began; 130."""
-    words = [w for w in (sys.argv[1:] if argv is None else argv) if not w.startswith("-")]
-    return _stopped(" ".join(["mrtm", *words[:1]]))
+    return _stopped(command_name(argv))
 
 
 def _stopped(name: str) -> int:
     quiet_finalizers()
-    forget_interrupt()
-    _say(f"{name}: interrupted (what finished is kept)")
-    return EXIT_INTERRUPTED
+    return stopped(name)
 
 
 def _is_interrupt(exc: BaseException) -> bool:

@@ -150,11 +150,16 @@ def test_a_ctrl_c_inside_a_z3_query_stops_the_check() -> None:
     x = [z3.Int(f"x{i}") for i in range(60)]
     s = z3.Solver()
     s.add(z3.Distinct(x), *[z3.And(v >= 0, v < 59) for v in x])  # pigeonhole: hard
-    threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
+    ctrl_c = threading.Timer(0.5, lambda: os.kill(os.getpid(), signal.SIGINT))
+    ctrl_c.start()
     t = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        solve(s)  # z3 answers "unknown" to the SIGINT; solve raises it again
-    assert time.perf_counter() - t < 30
+    try:
+        answer = solve(s)  # z3 answers "unknown" to the SIGINT; solve raises it again
+    except KeyboardInterrupt:
+        assert time.perf_counter() - t < 30  # a bound against a hang, not a speed
+        return
+    ctrl_c.cancel()  # a CPU that answers within 0.5 s must not get a stray Ctrl-C
+    pytest.fail(f"z3 answered {answer} before the Ctrl-C: the query is too easy here")
 
 
 def test_ctrl_c_stops_check_and_leaves_no_process_behind() -> None:
