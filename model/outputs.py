@@ -10,14 +10,12 @@ become ``null``), and ``-`` means standard output.  Errors are
 
 from __future__ import annotations
 
-import _thread
 import argparse
 import json
 import math
 import os
 import sys
 import tempfile
-import threading
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -184,38 +182,3 @@ def nonneg_float(text: str) -> float:
     if not math.isfinite(value) or value < 0:
         raise argparse.ArgumentTypeError(f"must be a finite number of at least 0, got {text}")
     return value
-
-
-_INTERRUPTED: list[bool] = [False]
-
-
-def guard_interrupts() -> None:
-    """Make Ctrl-C reliable, and its aftermath quiet (a command calls this first).
-
-    A Ctrl-C that lands while a finalizer (``__del__``, z3 runs many) is executing is
-    reported as "ignored" there and lost: it is raised again in the main thread.
-    After an interrupt (:func:`quiet_finalizers`), a finalizer of an object built
-    half-way when it landed fails at exit with a traceback the user did not cause;
-    those are dropped.  Everything else reaches stderr as usual.
-    """
-
-    def hook(unraisable: Any) -> None:
-        if unraisable.exc_type is KeyboardInterrupt:
-            # from another thread, a moment later: raised while this hook still runs,
-            # the interrupt would be "ignored" once more
-            later = threading.Timer(0.05, _thread.interrupt_main)
-            later.daemon = True
-            later.start()
-            return
-        if _INTERRUPTED[0] and getattr(unraisable.object, "__name__", "") == "__del__":
-            return
-        sys.__unraisablehook__(unraisable)
-
-    sys.unraisablehook = hook
-
-
-def quiet_finalizers() -> None:
-    """Record that the command was interrupted: finalizer errors at teardown are
-    dropped from here on (:func:`guard_interrupts`)."""
-    _INTERRUPTED[0] = True
-    guard_interrupts()

@@ -1,10 +1,5 @@
-"""``python -m mrtm``: the command line (:func:`mrtm.cli.main`)."""
+"""``python -m mrtm``: the command line (:func:`mrtm._stop.launch`)."""
 
-from mrtm._stop import command_name, stopped
+from mrtm._stop import launch
 
-try:
-    from mrtm.cli import main
-except KeyboardInterrupt:  # Ctrl-C while Python loads mrtm: a clean stop, not a traceback
-    raise SystemExit(stopped(command_name())) from None
-
-raise SystemExit(main())
+raise SystemExit(launch())

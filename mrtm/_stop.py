@@ -1,16 +1,91 @@
-"""The one line a Ctrl-C ends in, for ``python -m mrtm`` and :mod:`mrtm.cli` alike.
+"""Ctrl-C for the command line: the guard installed first, and the one line it ends in.
 
-Standard library only: ``python -m mrtm`` uses it when the Ctrl-C lands while mrtm
-itself is still being imported.
+Standard library only, and imported before anything else of mrtm: the commands
+load numba, z3 and networkx for seconds on a slow machine, and a Ctrl-C that lands
+in a finalizer while they load (llvmlite and z3 run many) is "ignored" by CPython
+and lost, so the command would go on as if nothing was pressed.  :func:`launch` is
+the ``mrtm`` script; ``python -m mrtm`` calls it too.
 """
 
 from __future__ import annotations
 
+import _thread
 import contextlib
+import signal
 import sys
+import threading
 from collections.abc import Sequence
+from typing import Any
 
 EXIT_INTERRUPTED = 130
+
+_INTERRUPTED: list[bool] = [False]
+
+
+def launch() -> int:
+    """The ``mrtm`` command: guard first, then load the commands and run one."""
+    guard_interrupts()
+    try:
+        from mrtm.cli import main
+    except KeyboardInterrupt:  # Ctrl-C while Python loads mrtm: a clean stop
+        return stopped(command_name())
+    return main()
+
+
+def guard_interrupts() -> None:
+    """Make Ctrl-C reliable, and its aftermath quiet.
+
+    A Ctrl-C that lands while a finalizer (``__del__``) is executing is reported as
+    "ignored" there and lost: it is raised again in the main thread.  After an
+    interrupt (the moment Ctrl-C is pressed, or :func:`quiet_finalizers`), a
+    finalizer of an object built half-way when it landed fails with a traceback the
+    user did not cause (z3's, while the interrupt unwinds); those are dropped.
+    Everything else reaches stderr as usual.
+    """
+    if (
+        threading.current_thread() is threading.main_thread()
+        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    ):
+        signal.signal(signal.SIGINT, _on_ctrl_c)
+
+    def hook(unraisable: Any) -> None:
+        if is_interrupt(unraisable.exc_value, unraisable.exc_type):
+            # from another thread, a moment later: raised while this hook still runs,
+            # the interrupt would be "ignored" once more
+            later = threading.Timer(0.05, _thread.interrupt_main)
+            later.daemon = True
+            later.start()
+            return
+        if _INTERRUPTED[0] and getattr(unraisable.object, "__name__", "") == "__del__":
+            return
+        sys.__unraisablehook__(unraisable)
+
+    sys.unraisablehook = hook
+
+
+def _on_ctrl_c(signum: int, frame: Any) -> None:
+    _INTERRUPTED[0] = True  # before the unwinding collects what it interrupted
+    raise KeyboardInterrupt
+
+
+def is_interrupt(exc: BaseException | None, kind: type[BaseException] | None = None) -> bool:
+    """A Ctrl-C, also one a library turned into another error: ctypes (z3's bindings)
+    reports one that lands while it converts an argument as ``ArgumentError:
+    argument 1: KeyboardInterrupt`` (in z3's finalizers too, where nothing else would
+    notice it)."""
+    what: type = type(exc) if kind is None else kind
+    if issubclass(what, KeyboardInterrupt):
+        return True
+    # by name: importing ctypes here would lengthen the start-up this module guards
+    wrapped = (what.__module__, what.__qualname__) == ("ctypes", "ArgumentError")
+    return wrapped and "KeyboardInterrupt" in str(exc)
+
+
+def quiet_finalizers() -> None:
+    """Record that the command was interrupted: finalizer errors at teardown are
+    dropped from here on (:func:`guard_interrupts`)."""
+    _INTERRUPTED[0] = True
+    guard_interrupts()
 
 
 def forget_interrupt() -> None:

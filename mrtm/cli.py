@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import ctypes
 import importlib
 import os
 import sys
@@ -17,9 +16,8 @@ from collections.abc import Sequence
 
 from mrtm import __version__
 from mrtm._stop import EXIT_INTERRUPTED as EXIT_INTERRUPTED  # (130: one of the exit codes below)
-from mrtm._stop import command_name, stopped
+from mrtm._stop import command_name, guard_interrupts, is_interrupt, quiet_finalizers, stopped
 from mrtm.model.errors import MrtmError
-from mrtm.model.outputs import guard_interrupts, quiet_finalizers
 
 #: Modules that contribute subcommands, in the order ``--help`` lists them.
 COMMAND_MODULES = (
@@ -94,7 +92,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         _say(f"{name}: error: the input is too large or too deeply nested ({type(exc).__name__})")
         return EXIT_USAGE
     except Exception as exc:  # a bug, not the user's fault: one line, the traceback on request
-        if _is_interrupt(exc):
+        if is_interrupt(exc):
             return _stopped(name)
         if os.environ.get("MRTM_DEBUG"):
             raise
@@ -121,12 +119,6 @@ def _stopped(name: str) -> int:
     quiet_finalizers()
     return stopped(name)
 
-
-def _is_interrupt(exc: BaseException) -> bool:
-    """A Ctrl-C that a library turned into another error: ctypes (z3's bindings)
-    reports one that lands while it converts an argument as ``ArgumentError:
-    argument 1: KeyboardInterrupt``."""
-    return isinstance(exc, ctypes.ArgumentError) and "KeyboardInterrupt" in str(exc)
 
 
 def _user_frame(exc: BaseException) -> str | None:

@@ -42,6 +42,9 @@ becomes reachable is reported.
 
 from __future__ import annotations
 
+import os
+import signal
+import threading
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -71,7 +74,6 @@ from mrtm.model import (
     Tick,
     machine,
 )
-from mrtm.model.outputs import quiet_finalizers
 
 from .explore import Found
 from .monitors import Monitor, run_monitor
@@ -848,8 +850,17 @@ class BmcJob:
         if "fork" in mp.get_all_start_methods():
             ctx = mp.get_context("fork")
             self.conn, child = ctx.Pipe(duplex=False)
-            self.proc = ctx.Process(target=_child, args=(child, *self.args), daemon=True)
-            self.proc.start()
+            self.proc = ctx.Process(
+                target=_orphan_safe, args=(os.getpid(), child, *self.args), daemon=True
+            )
+            # a Ctrl-C during the fork would leave a child the exit does not know of
+            # (and it inherits our stdout); blocked here, it lands once the child is
+            # registered, and the child keeps it blocked: stopping it is our job
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+            try:
+                self.proc.start()
+            finally:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
             child.close()
 
     def result(self, grace: float = 1.0) -> Snapshot:
@@ -884,13 +895,25 @@ class BmcJob:
         return bool(final)
 
 
+def _orphan_safe(parent: int, conn: Any, *args: Any) -> None:
+    """:func:`_child`, ended as soon as ``parent`` is gone (killed with -9, say): a
+    query can run for many seconds between two snapshots, and an orphan would burn a
+    core until its time cap."""
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(0.2)
+        os._exit(0)
+
+    threading.Thread(target=watch, daemon=True).start()
+    _child(conn, *args)
+
+
 def _child(conn: Any, *args: Any) -> None:
     try:
         snap = run_for_check(*args, report=lambda s: conn.send((s, False)))
         conn.send((snap, True))
     except BaseException as exc:
-        if isinstance(exc, KeyboardInterrupt):
-            quiet_finalizers()
         conn.send(_error(exc))
     finally:
         conn.close()

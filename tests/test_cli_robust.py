@@ -127,6 +127,58 @@ def test_ctrl_c_while_mrtm_starts_is_a_clean_stop(after: float) -> None:
     assert "Traceback" not in err
 
 
+def test_a_ctrl_c_a_finalizer_swallows_while_mrtm_loads_is_still_a_stop() -> None:
+    # the guard is installed before mrtm loads: the CI once pressed Ctrl-C 1.6 s into
+    # start-up and the check ran on past the test's 60 s (a finalizer, llvmlite and z3
+    # run many while numba and z3 load, had swallowed it: CPython only says "ignored")
+    code = (
+        "import builtins, sys, time\n"
+        "from mrtm._stop import launch\n"
+        "real = builtins.__import__\n"
+        "class Cut:\n"
+        "    def __del__(self):\n"
+        "        raise KeyboardInterrupt\n"
+        "def load(name, *a, **k):\n"
+        "    if name == 'mrtm.cli':\n"
+        "        builtins.__import__ = real\n"
+        "        Cut()\n"
+        "        time.sleep(2)\n"  # the seconds the commands take to load
+        "    return real(name, *a, **k)\n"
+        "builtins.__import__ = load\n"
+        "sys.argv = ['mrtm', '--version']\n"
+        "raise SystemExit(launch())\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 130, r.stderr
+    assert r.stderr.strip().splitlines() == ["mrtm: interrupted (what finished is kept)"]
+
+
+def test_what_a_ctrl_c_leaves_half_built_is_collected_quietly() -> None:
+    # fault injection found a z3 object whose __init__ the Ctrl-C cut: its finalizer
+    # failed ("no attribute 'ctx'") while the interrupt unwound, before any handler ran
+    code = (
+        "import os, signal, time\n"
+        "from mrtm._stop import guard_interrupts\n"
+        "guard_interrupts()\n"
+        "class Half:\n"
+        "    def __init__(self):\n"
+        "        os.kill(os.getpid(), signal.SIGINT)\n"
+        "        time.sleep(5)\n"
+        "        self.ctx = 1\n"
+        "    def __del__(self):\n"
+        "        self.ctx\n"
+        "def build():\n"
+        "    Half()\n"
+        "try:\n"
+        "    build()\n"
+        "except KeyboardInterrupt:\n"
+        "    print('stopped', flush=True)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 0 and r.stdout == "stopped\n"
+    assert r.stderr == ""
+
+
 def test_a_ctrl_c_that_a_library_wrapped_is_still_a_stop(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -506,9 +558,18 @@ def test_odd_link_files_end_in_one_line(tmp_path: Path, capsys: pytest.CaptureFi
         assert err.count("\n") == 1 and "Traceback" not in err, (name, err)
 
 
+def _raised_again(make: Callable[[], object]) -> None:
+    """The Ctrl-C that ``make()``'s finalizer swallows reaches the main thread soon."""
+    deadline = time.monotonic() + 30
+    with pytest.raises(KeyboardInterrupt):
+        make()
+        while time.monotonic() < deadline:
+            time.sleep(0.01)
+
+
 def test_after_ctrl_c_finalizer_noise_is_dropped_and_the_rest_kept() -> None:
-    from mrtm.model import outputs
-    from mrtm.model.outputs import quiet_finalizers
+    from mrtm import _stop
+    from mrtm._stop import quiet_finalizers
 
     seen = []
     saved, sys.__unraisablehook__ = sys.__unraisablehook__, seen.append
@@ -525,7 +586,9 @@ def test_after_ctrl_c_finalizer_noise_is_dropped_and_the_rest_kept() -> None:
 
         def other() -> None: ...
 
-        sys.unraisablehook(types.SimpleNamespace(object=other, exc_type=ValueError))
+        sys.unraisablehook(
+            types.SimpleNamespace(object=other, exc_type=ValueError, exc_value=ValueError())
+        )
         assert len(seen) == 1  # anything that is not a finalizer still reaches stderr
 
         # a Ctrl-C swallowed in a finalizer is raised again in the main thread, after
@@ -534,13 +597,20 @@ def test_after_ctrl_c_finalizer_noise_is_dropped_and_the_rest_kept() -> None:
             def __del__(self) -> None:
                 raise KeyboardInterrupt
 
-        deadline = time.monotonic() + 30
-        with pytest.raises(KeyboardInterrupt):
-            Cut()
-            while time.monotonic() < deadline:
-                time.sleep(0.01)
+        _raised_again(Cut)
+        assert len(seen) == 1
+
+        # z3's finalizers call ctypes, which wraps a Ctrl-C landing in its argument
+        # conversion (seen by fault injection: the check then ran on)
+        import ctypes
+
+        class Wrapped:
+            def __del__(self) -> None:
+                raise ctypes.ArgumentError("argument 1: KeyboardInterrupt: ")
+
+        _raised_again(Wrapped)
         assert len(seen) == 1
     finally:
         sys.__unraisablehook__ = saved
         sys.unraisablehook = old_hook
-        outputs._INTERRUPTED[0] = False
+        _stop._INTERRUPTED[0] = False

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 import time
 
 import pytest
@@ -24,6 +25,7 @@ from mrtm.properties.z3bmc import (
     Choice,
     StepView,
     _child,
+    _orphan_safe,
     _settled_for,
     annotate,
     bmc,
@@ -163,6 +165,30 @@ def test_a_failing_bmc_process_reports_its_error() -> None:
     annotate(v, [r])
     assert v.details == f"; z3 BMC over every small-step run: not run ({r.error})"
     assert v.method == "BFS" and v.data["bmc_seconds"] == {}  # no depth to report
+
+
+@needs_fork
+def test_a_bmc_process_ignores_ctrl_c_and_ends_with_its_parent() -> None:
+    # Ctrl-C is the parent's to handle (it stops the job at exit); a Ctrl-C during the
+    # fork could leave a job the exit did not know of, and one killed with -9 left the
+    # job running until its next snapshot, holding the parent's stdout open
+    job = BmcJob(SOUND, list(BMC_PROPERTIES), "default", 300)
+    os.kill(job.proc.pid, signal.SIGINT)
+    time.sleep(0.5)
+    assert job.proc.is_alive()
+    job.proc.terminate()
+    job.proc.join()
+    # a parent that is gone: the watchdog ends the job long before its first snapshot
+    ctx = multiprocessing.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    t = time.monotonic()
+    p = ctx.Process(target=_orphan_safe, args=(-1, send, SOUND, list(BMC_PROPERTIES), "default", 300))
+    p.start()
+    send.close()
+    p.join(timeout=60)
+    assert p.exitcode == 0 and time.monotonic() - t < 5
+    with pytest.raises(EOFError):
+        recv.recv()
 
 
 def test_the_bmc_child_sends_its_snapshot_then_closes() -> None:
