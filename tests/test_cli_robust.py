@@ -42,19 +42,39 @@ OK_CODES = {0, 1, 2, 130}
 STOP_BOUND = 15.0
 
 
+def _ctrl_c_as_at_a_terminal() -> None:
+    # a suite started in the background (nohup, `&`) hands its children an ignored
+    # SIGINT, and the Ctrl-C these tests send would then test nothing
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _mrtm(*args: str, **kw: object) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "mrtm", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        preexec_fn=_ctrl_c_as_at_a_terminal,
         **kw,  # type: ignore[arg-type]
+    )
+
+
+def _python(code: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        preexec_fn=_ctrl_c_as_at_a_terminal,
     )
 
 
 def _loaded(pid: int, library: str) -> bool:
     try:
-        return library in Path(f"/proc/{pid}/maps").read_text()
+        # between fork and exec the child still maps the test process's libraries, and
+        # a Ctrl-C sent then is lost with the old image
+        started = b"mrtm" in Path(f"/proc/{pid}/cmdline").read_bytes()
+        return started and library in Path(f"/proc/{pid}/maps").read_text()
     except OSError:
         return True  # no /proc here, or the process ended: do not wait for it
 
@@ -148,7 +168,7 @@ def test_a_ctrl_c_a_finalizer_swallows_while_mrtm_loads_is_still_a_stop() -> Non
         "sys.argv = ['mrtm', '--version']\n"
         "raise SystemExit(launch())\n"
     )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    r = _python(code)
     assert r.returncode == 130, r.stderr
     assert r.stderr.strip().splitlines() == ["mrtm: interrupted (what finished is kept)"]
 
@@ -174,7 +194,7 @@ def test_what_a_ctrl_c_leaves_half_built_is_collected_quietly() -> None:
         "except KeyboardInterrupt:\n"
         "    print('stopped', flush=True)\n"
     )
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    r = _python(code)
     assert r.returncode == 0 and r.stdout == "stopped\n"
     assert r.stderr == ""
 
