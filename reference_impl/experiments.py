@@ -276,10 +276,20 @@ def _execute(
     # fork shares the compiled kernels: compile (or load) each world's once, here
     for e in sorted({EXPERIMENTS[n].n_treasures: n for n in experiments}.values()):
         _run_one((e, 0, 0, first[3], 1))
+    yield from fork_map(_run_one, rest, jobs)
+
+
+def fork_map(fn: Callable[[Any], Any], tasks: Iterable[Any], jobs: int) -> Iterator[Any]:
+    """``fn`` over ``tasks`` in ``jobs`` forked workers (which share the compiled
+    kernels), results in the order they finish.
+
+    Ctrl-C, or the consumer leaving early, stops the workers at once: a pool that
+    is only closed lets them work through the whole queue first (minutes of trials).
+    """
     ctx = multiprocessing.get_context("fork")
     pool = ctx.Pool(jobs, initializer=_quiet_worker)
     try:
-        yield from pool.imap_unordered(_run_one, rest, chunksize=1)
+        yield from pool.imap_unordered(fn, tasks, chunksize=1)
         pool.close()
     finally:
         pool.terminate()

@@ -79,22 +79,30 @@ def _loaded(pid: int, library: str) -> bool:
         return True  # no /proc here, or the process ended: do not wait for it
 
 
+def _forked(pid: int) -> bool:
+    try:
+        return bool(Path(f"/proc/{pid}/task/{pid}/children").read_text().split())
+    except OSError:
+        return True  # no such file here: do not wait for it
+
+
 def _interrupt(
     args: list[str],
     after: float,
-    until: Path | Callable[[], bool] | None = None,
+    until: Path | Callable[[int], bool] | None = None,
     loaded: str | None = None,
 ) -> tuple[int, str, float]:
-    """Ctrl-C ``after`` seconds (or once ``until`` exists and is not empty: a cold
-    compile cache can make the first trial wait for its kernels; ``after`` counts from
-    the moment the process has loaded the shared library ``loaded``, if given)."""
+    """Ctrl-C ``after`` seconds, and then once ``until`` is there (a file that exists
+    and is not empty, or ``until(pid)`` is true: a cold compile cache can make the
+    first trial wait for its kernels); ``after`` counts from the moment the process
+    has loaded the shared library ``loaded``, if given."""
     p = _mrtm(*args)
     deadline = time.monotonic() + 120
     while loaded is not None and time.monotonic() < deadline and not _loaded(p.pid, loaded):
         time.sleep(0.01)
     time.sleep(after)
     while until is not None and time.monotonic() < deadline and p.poll() is None:
-        if until() if callable(until) else until.exists() and until.stat().st_size > 0:
+        if until(p.pid) if callable(until) else until.exists() and until.stat().st_size > 0:
             break
         time.sleep(0.2)
     t = time.perf_counter()
@@ -126,11 +134,23 @@ def test_ctrl_c_keeps_finished_trials_and_a_rerun_resumes(tmp_path: Path) -> Non
         f.write('{"experiment": 1, "tri')
     size = (out / "trials.jsonl").stat().st_size
     # stopped once it has written a trial of its own, so after it said what it resumed
-    code, err, _ = _interrupt(args, 1.0, until=lambda: (out / "trials.jsonl").stat().st_size > size)
+    grown = lambda _pid: (out / "trials.jsonl").stat().st_size > size  # noqa: E731
+    code, err, _ = _interrupt(args, 1.0, until=grown)
     assert code == 130
     assert f"resumed {len(kept)} of 2400 trials" in err and "1 torn line(s) dropped" in err
     lines = (out / "trials.jsonl").read_text().splitlines()
     assert all(json.loads(line) for line in lines) and len(lines) >= len(kept)
+
+
+def test_ctrl_c_stops_compare_without_waiting_for_its_queue() -> None:
+    # compare's pool was closed, not terminated, on the way out: a Ctrl-C sent to mrtm
+    # alone (kill -INT, an IDE's stop button) waited for every queued trial
+    args = ["compare", "sound", "authors", "--no-check", "--trials", "400", "--jobs", "2"]
+    # once the workers are forked (both rules' kernels loaded: a cold cache compiles)
+    code, err, took = _interrupt(args, 1.0, until=_forked)
+    assert code == 130 and took < STOP_BOUND, err
+    assert err.strip().splitlines()[-1] == "mrtm compare: interrupted (what finished is kept)"
+    assert "Traceback" not in err
 
 
 @pytest.mark.parametrize("after", [0.0, 0.1, 0.3, 0.6, 1.0, 1.6, 2.4])

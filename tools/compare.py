@@ -11,7 +11,6 @@ compiled engine (its kernels compiled from the rule's definition and cached).
 from __future__ import annotations
 
 import math
-import multiprocessing
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
@@ -21,7 +20,7 @@ from mrtm.model import PROFILES, ConfigError, MergeRule, Profile
 from mrtm.properties import Report, check, expected_verdicts, report_to_dict
 from mrtm.properties.check import DEFAULT_BUDGET, resolve_target
 from mrtm.reference_impl.config import SimConfig
-from mrtm.reference_impl.experiments import EXPERIMENTS, METRIC_LABELS
+from mrtm.reference_impl.experiments import EXPERIMENTS, METRIC_LABELS, fork_map
 from mrtm.reference_impl.fast import simulate_fast
 from mrtm.reference_impl.sim import METRICS
 
@@ -241,13 +240,7 @@ def _trial(task: tuple[int, int, int, int, int]) -> tuple[int, int, int, dict[st
 def _map(fn: Callable[[Any], Any], tasks: Sequence[Any], jobs: int) -> Iterable[Any]:
     if jobs <= 1 or len(tasks) <= 1:
         return map(fn, tasks)
-    ctx = multiprocessing.get_context("fork")
-    pool = ctx.Pool(min(jobs, len(tasks)))
-    try:
-        return list(pool.imap_unordered(fn, tasks))
-    finally:
-        pool.close()
-        pool.join()
+    return list(fork_map(fn, tasks, min(jobs, len(tasks))))
 
 
 def _label(rule: RuleLike) -> str:
