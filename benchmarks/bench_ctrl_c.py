@@ -6,7 +6,7 @@ Run: ``python benchmarks/bench_ctrl_c.py [--runs 40] [--lo 1000] [--hi 12000000]
 A wall-clock Ctrl-C lands where the machine's speed puts it, so a test that sends
 one after ``t`` seconds samples few moments, and different ones on every machine.
 Here the SIGINT is raised at the K-th Python function call instead (K drawn
-log-uniformly in ``[lo, hi]``; the first ~1,000 calls are Python's own ``runpy``):
+log-uniformly in ``[lo, hi]``; the first ~600 calls are Python's own ``runpy``):
 a real signal, delivered at the next bytecode boundary, as a Ctrl-C is.  Each run
 must exit 130 with mrtm's one line last on stderr, no traceback and no "Exception
 ignored" noise, within 60 s.  Printed: per run K, the exit code and the verdict;
@@ -40,6 +40,7 @@ def trace(frame, event, arg):
         calls[0] += 1
         if calls[0] == K:
             sys.settrace(None)
+            open(os.environ["FI_MARK"], "w").close()
             signal.raise_signal(signal.SIGINT)
     return None
 sys.argv = ["mrtm", *sys.argv[1:]]
@@ -57,7 +58,8 @@ def _as_at_a_terminal() -> None:
 
 def one(wrapper: Path, k: int, command: list[str]) -> tuple[int, str, str]:
     """Run ``command`` with a SIGINT at call ``k``: ``(k, exit code, "ok" or why not)``."""
-    env = dict(os.environ, FI_K=str(k))
+    mark = wrapper.with_name(f"raised-{k}")
+    env = dict(os.environ, FI_K=str(k), FI_MARK=str(mark))
     try:
         r = subprocess.run(
             [sys.executable, str(wrapper), *command],
@@ -70,6 +72,8 @@ def one(wrapper: Path, k: int, command: list[str]) -> tuple[int, str, str]:
     except subprocess.TimeoutExpired:
         return k, "still running after 60 s", "LOST"
     lines = r.stderr.strip().splitlines()
+    if not mark.exists():
+        return k, str(r.returncode), "ended first"  # fewer than k calls: nothing to test
     if r.returncode != 130:
         return k, str(r.returncode), "LOST" if r.returncode in (0, 1) else "CRASH"
     if not lines or not lines[-1].endswith(STOP_LINE):
@@ -95,13 +99,15 @@ def main() -> None:
         wrapper = Path(tmp) / "inject.py"
         wrapper.write_text(WRAPPER)
         print(f"mrtm {' '.join(args.command)}: SIGINT at call K, {args.runs} runs")
-        clean = 0
+        clean = ended = 0
         with ThreadPoolExecutor(args.jobs) as pool:
             for k, code, how in pool.map(lambda k: one(wrapper, k, args.command), ks):
                 clean += how == "ok"
+                ended += how == "ended first"
                 print(f"  K={k:>10,}  exit {code:<3}  {how}", flush=True)
-    print(f"clean stops: {clean} of {args.runs}")
-    raise SystemExit(0 if clean == args.runs else 1)
+    tried = args.runs - ended
+    print(f"clean stops: {clean} of {tried} ({ended} runs ended before their call K)")
+    raise SystemExit(0 if clean == tried else 1)
 
 
 if __name__ == "__main__":

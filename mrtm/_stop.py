@@ -13,9 +13,11 @@ import _thread
 import contextlib
 import signal
 import sys
-import threading
-from collections.abc import Sequence
-from typing import Any
+
+# typing and threading cost 15 ms of start-up, in which a Ctrl-C would be a traceback
+TYPE_CHECKING = False
+if TYPE_CHECKING:
+    from collections.abc import Sequence
 
 EXIT_INTERRUPTED = 130
 
@@ -42,16 +44,16 @@ def guard_interrupts() -> None:
     user did not cause (z3's, while the interrupt unwinds); those are dropped.
     Everything else reaches stderr as usual.
     """
-    if (
-        threading.current_thread() is threading.main_thread()
-        and signal.getsignal(signal.SIGINT) is signal.default_int_handler
-    ):
-        signal.signal(signal.SIGINT, _on_ctrl_c)
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        with contextlib.suppress(ValueError):  # not the main thread: not ours to set
+            signal.signal(signal.SIGINT, _on_ctrl_c)
 
-    def hook(unraisable: Any) -> None:
+    def hook(unraisable: sys.UnraisableHookArgs) -> None:
         if is_interrupt(unraisable.exc_value, unraisable.exc_type):
             # from another thread, a moment later: raised while this hook still runs,
             # the interrupt would be "ignored" once more
+            import threading
+
             later = threading.Timer(0.05, _thread.interrupt_main)
             later.daemon = True
             later.start()
@@ -63,7 +65,7 @@ def guard_interrupts() -> None:
     sys.unraisablehook = hook
 
 
-def _on_ctrl_c(signum: int, frame: Any) -> None:
+def _on_ctrl_c(signum: int, frame: object) -> None:
     _INTERRUPTED[0] = True  # before the unwinding collects what it interrupted
     raise KeyboardInterrupt
 
