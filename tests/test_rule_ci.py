@@ -161,23 +161,26 @@ def test_broken_rule_fails_in_the_plugin_and_the_suite(user_repo: Path) -> None:
 
 
 def test_sound_passes_and_a_known_bug_can_be_pinned(user_repo: Path) -> None:
+    # the plugin's mechanics, on two properties z3 decides (4 s; with no_double_pick,
+    # whose searches test_broken_rule_fails_in_the_plugin_and_the_suite runs in the
+    # plugin, this test took 117 s of the suite)
     (user_repo / "test_good.py").write_text(
         "from mrtm.tools import pytest_suite\n"
         'TestGood = pytest_suite("myrules:good", properties=["merge_commutative"])\n'
     )
     proc = _pytest(
         user_repo, "--mrtm-rule", "sound", "--mrtm-rule", "myrules:broken",
-        "--mrtm-properties", "merge_commutative,no_double_pick", "--mrtm-budget", "300",
-        "--mrtm-expect", "myrules:broken::no_double_pick=violated",
+        "--mrtm-properties", "merge_commutative,closest_keeps", "--mrtm-budget", "300",
+        "--mrtm-expect", "myrules:broken::closest_keeps=violated",
         "--junitxml", "junit.xml", "-v",
     )  # fmt: skip
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "5 passed" in proc.stdout and "warning" not in proc.stdout
-    assert "mrtm/sound::no_double_pick PASSED" in proc.stdout
-    assert "mrtm/myrules:broken::no_double_pick PASSED" in proc.stdout  # pinned
+    assert "mrtm/sound::closest_keeps PASSED" in proc.stdout
+    assert "mrtm/myrules:broken::closest_keeps PASSED" in proc.stdout  # pinned
     suite = ET.parse(user_repo / "junit.xml").getroot().find("testsuite")
     assert suite is not None and suite.get("failures") == "0" and suite.get("tests") == "5"
-    assert (user_repo / "traces-out" / "myrules_broken-no_double_pick.json").exists()
+    assert (user_repo / "traces-out" / "myrules_broken-closest_keeps.json").exists()
 
 
 def test_plugin_usage_errors_are_one_line(user_repo: Path) -> None:
