@@ -97,13 +97,13 @@ def test_wf_domain_is_satisfiable_and_excludes_junk() -> None:
     assert s.check() == z3.unsat
 
 
-def test_sound_algebra_is_proved_quickly() -> None:
+def test_sound_algebra_is_proved_within_the_count_budget() -> None:
+    # "proved" means within the query's rlimit (a count); seconds are a benchmark's
     merge = get_profile("sound").merge
     for law in LAWS:
         for n in (1, 2, 3):
             res = z3checks.algebra(merge, law, n)
             assert res.status == "proved", res.query
-            assert res.seconds < 5.0, res.query
 
 
 def test_authors_commutativity_counterexample_is_concrete() -> None:
