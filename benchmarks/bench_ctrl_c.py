@@ -20,67 +20,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import random
-import signal
-import subprocess
-import sys
-import tempfile
 from concurrent.futures import ThreadPoolExecutor
-from pathlib import Path
 
-# The wrapper raises SIGINT at call number $FI_K (counted by a trace function that is
-# removed at that moment) and then runs ``python -m mrtm`` as runpy would.
-WRAPPER = """\
-import os, runpy, signal, sys
-K = int(os.environ["FI_K"])
-calls = [0]
-def trace(frame, event, arg):
-    if event == "call":
-        calls[0] += 1
-        if calls[0] == K:
-            sys.settrace(None)
-            open(os.environ["FI_MARK"], "w").close()
-            signal.raise_signal(signal.SIGINT)
-    return None
-sys.argv = ["mrtm", *sys.argv[1:]]
-sys.settrace(trace)
-runpy.run_module("mrtm", run_name="__main__", alter_sys=True)
-"""
-
-STOP_LINE = ": interrupted (what finished is kept)"
-
-
-def _as_at_a_terminal() -> None:
-    # started in the background, this script's children would inherit an ignored SIGINT
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-def one(wrapper: Path, k: int, command: list[str]) -> tuple[int, str, str]:
-    """Run ``command`` with a SIGINT at call ``k``: ``(k, exit code, "ok" or why not)``."""
-    mark = wrapper.with_name(f"raised-{k}")
-    env = dict(os.environ, FI_K=str(k), FI_MARK=str(mark))
-    try:
-        r = subprocess.run(
-            [sys.executable, str(wrapper), *command],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=60,
-            preexec_fn=_as_at_a_terminal,
-        )
-    except subprocess.TimeoutExpired:
-        return k, "still running after 60 s", "LOST"
-    lines = r.stderr.strip().splitlines()
-    if not mark.exists():
-        return k, str(r.returncode), "ended first"  # fewer than k calls: nothing to test
-    if r.returncode != 130:
-        return k, str(r.returncode), "LOST" if r.returncode in (0, 1) else "CRASH"
-    if not lines or not lines[-1].endswith(STOP_LINE):
-        return k, "130", "NO LINE"
-    if "Traceback" in r.stderr or "Exception ignored" in r.stderr:
-        return k, "130", "NOISY"
-    return k, "130", "ok"
+from mrtm.tools.interrupts import interrupt_at
 
 
 def main() -> None:
@@ -95,16 +38,14 @@ def main() -> None:
     rng = random.Random(args.seed)
     lo, hi = math.log(args.lo), math.log(args.hi)
     ks = sorted(int(math.exp(rng.uniform(lo, hi))) for _ in range(args.runs))
-    with tempfile.TemporaryDirectory() as tmp:
-        wrapper = Path(tmp) / "inject.py"
-        wrapper.write_text(WRAPPER)
-        print(f"mrtm {' '.join(args.command)}: SIGINT at call K, {args.runs} runs")
-        clean = ended = 0
-        with ThreadPoolExecutor(args.jobs) as pool:
-            for k, code, how in pool.map(lambda k: one(wrapper, k, args.command), ks):
-                clean += how == "ok"
-                ended += how == "ended first"
-                print(f"  K={k:>10,}  exit {code:<3}  {how}", flush=True)
+    print(f"mrtm {' '.join(args.command)}: SIGINT at call K, {args.runs} runs")
+    clean = ended = 0
+    with ThreadPoolExecutor(args.jobs) as pool:
+        runs = pool.map(lambda k: (k, *interrupt_at(k, args.command)), ks)
+        for k, code, how, _ in runs:
+            clean += how == "ok"
+            ended += how == "ended first"
+            print(f"  K={k:>10,}  exit {code:<3}  {how}", flush=True)
     tried = args.runs - ended
     print(f"clean stops: {clean} of {tried} ({ended} runs ended before their call K)")
     raise SystemExit(0 if clean == tried else 1)

@@ -29,6 +29,7 @@ from hypothesis import strategies as st
 from mrtm.cli import main
 from mrtm.model.outputs import dumps, strict
 from mrtm.reference_impl.experiments import _claim
+from mrtm.tools.interrupts import interrupt_at
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = ROOT / "traces" / "corpus"
@@ -153,7 +154,7 @@ def test_ctrl_c_stops_compare_without_waiting_for_its_queue() -> None:
     assert "Traceback" not in err
 
 
-@pytest.mark.parametrize("after", [0.0, 0.1, 0.3, 0.6, 1.0, 1.6, 2.4])
+@pytest.mark.parametrize("after", [0.0, 0.6, 2.4])
 def test_ctrl_c_while_mrtm_starts_is_a_clean_stop(after: float) -> None:
     # the loading of the commands takes seconds on a slow machine; a Ctrl-C landing
     # inside a dataclass's generated code died of SIGINT (-2), one inside z3's
@@ -165,6 +166,21 @@ def test_ctrl_c_while_mrtm_starts_is_a_clean_stop(after: float) -> None:
     assert code == 130 and took < STOP_BOUND, err
     assert err.strip().splitlines()[-1] == "mrtm check: interrupted (what finished is kept)"
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize("calls", [700, 20_000, 150_000, 470_000, 556_834, 1_000_000])
+def test_ctrl_c_at_a_given_python_call_of_check_is_a_clean_stop(calls: int) -> None:
+    # moments counted in Python calls (a fixed hash seed: the same in every run), not
+    # seconds: the start-up, the imports of networkx, numba and z3, the first z3
+    # lemmas.  Where they were chosen, 470,000 and 556,834 land in z3's ctypes
+    # argument conversion: without mrtm._stop.is_interrupt's wrapped form, exit 70
+    code, how, err = interrupt_at(calls, ["check", "--profile", "sound"])
+    assert how == "ok", (code, how, err[-3000:])
+
+
+def test_the_injector_never_counts_a_run_it_did_not_interrupt() -> None:
+    assert interrupt_at(10**9, ["--version"])[:2] == ("0", "ended first")
+    assert interrupt_at(50_000, ["--version"])[:2] == ("130", "ok")  # loading the commands
 
 
 def test_a_ctrl_c_a_finalizer_swallows_while_mrtm_loads_is_still_a_stop() -> None:
