@@ -20,6 +20,8 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
 EXIT_INTERRUPTED = 130
+#: What an interrupted command's last line ends with, after its name.
+STOPPED = ": interrupted (what finished is kept)"
 
 _INTERRUPTED: list[bool] = [False]
 
@@ -111,5 +113,5 @@ def stopped(name: str) -> int:
     """Say that command ``name`` was interrupted; the exit code (130)."""
     forget_interrupt()
     with contextlib.suppress(OSError, ValueError):  # stderr closed: nothing left to tell
-        print(f"{name}: interrupted (what finished is kept)", file=sys.stderr)
+        print(name + STOPPED, file=sys.stderr)
     return EXIT_INTERRUPTED

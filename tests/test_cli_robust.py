@@ -29,7 +29,10 @@ from hypothesis import strategies as st
 from mrtm.cli import main
 from mrtm.model.outputs import dumps, strict
 from mrtm.reference_impl.experiments import _claim
-from mrtm.tools.interrupts import interrupt_at
+
+# a suite started in the background (nohup, `&`) hands its children an ignored
+# SIGINT: the children these tests interrupt get the terminal's default back
+from mrtm.tools.interrupts import as_at_a_terminal, interrupt_at
 
 ROOT = Path(__file__).resolve().parents[1]
 CORPUS = ROOT / "traces" / "corpus"
@@ -43,19 +46,13 @@ OK_CODES = {0, 1, 2, 130}
 STOP_BOUND = 15.0
 
 
-def _ctrl_c_as_at_a_terminal() -> None:
-    # a suite started in the background (nohup, `&`) hands its children an ignored
-    # SIGINT, and the Ctrl-C these tests send would then test nothing
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
 def _mrtm(*args: str, **kw: object) -> subprocess.Popen[str]:
     return subprocess.Popen(
         [sys.executable, "-m", "mrtm", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
-        preexec_fn=_ctrl_c_as_at_a_terminal,
+        preexec_fn=as_at_a_terminal,
         **kw,  # type: ignore[arg-type]
     )
 
@@ -66,7 +63,7 @@ def _python(code: str) -> subprocess.CompletedProcess[str]:
         capture_output=True,
         text=True,
         timeout=120,
-        preexec_fn=_ctrl_c_as_at_a_terminal,
+        preexec_fn=as_at_a_terminal,
     )
 
 

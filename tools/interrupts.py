@@ -20,6 +20,8 @@ import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from mrtm._stop import STOPPED
+
 #: Raises SIGINT at call number $FI_K (and marks $FI_MARK), then runs ``python -m mrtm``.
 WRAPPER = """\
 import os, runpy, signal, sys
@@ -38,10 +40,8 @@ sys.settrace(trace)
 runpy.run_module("mrtm", run_name="__main__", alter_sys=True)
 """
 
-STOP_LINE = ": interrupted (what finished is kept)"
-
-
-def _as_at_a_terminal() -> None:
+def as_at_a_terminal() -> None:
+    """A ``preexec_fn``: the child gets the terminal's default SIGINT."""
     # started in the background, the children would inherit an ignored SIGINT
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
@@ -66,7 +66,7 @@ def interrupt_at(k: int, command: Sequence[str], timeout: float = 60) -> tuple[s
                 capture_output=True,
                 text=True,
                 timeout=timeout,
-                preexec_fn=_as_at_a_terminal,
+                preexec_fn=as_at_a_terminal,
             )
         except subprocess.TimeoutExpired:
             return f"still running after {timeout:g} s", "LOST", ""
@@ -77,7 +77,7 @@ def interrupt_at(k: int, command: Sequence[str], timeout: float = 60) -> tuple[s
         return str(r.returncode), "ended first", err
     if r.returncode != 130:
         return str(r.returncode), "LOST" if r.returncode in (0, 1) else "CRASH", err
-    if not lines or not lines[-1].endswith(STOP_LINE):
+    if not lines or not lines[-1].endswith(STOPPED):
         return "130", "NO LINE", err
     if "Traceback" in err or "Exception ignored" in err:
         return "130", "NOISY", err
