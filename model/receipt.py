@@ -13,7 +13,7 @@ charger ``k`` is ``100 + k``, the collection point is ``200``, and "no place"
 from __future__ import annotations
 
 from collections.abc import Iterator, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Any
 
@@ -171,6 +171,16 @@ class Schedule:
     """
 
     receipts: tuple[Receipt, ...]
+    # The searches hash a schedule many times (as part of every state they look up);
+    # it is immutable, so its hash is computed once (0: not yet).
+    _hash: int = field(default=0, init=False, repr=False, compare=False)
+
+    def __hash__(self) -> int:
+        h = self._hash
+        if h == 0:
+            h = hash(self.receipts) or 1
+            object.__setattr__(self, "_hash", h)
+        return h
 
     def __post_init__(self) -> None:
         if not self.receipts:

@@ -90,6 +90,15 @@ class RobotState:
     alive: bool = True
     arrived: bool = False
     silent: bool = False
+    _hash: int = field(default=0, init=False, repr=False, compare=False)  # as Schedule's
+
+    def __hash__(self) -> int:
+        h = self._hash
+        if h == 0:
+            h = hash((self.schedule, self.energy, self.carrying, self.alive, self.arrived,
+                      self.silent)) or 1  # fmt: skip
+            object.__setattr__(self, "_hash", h)
+        return h
 
     def own(self, i: int) -> Receipt:
         return self.schedule[i]
@@ -102,6 +111,14 @@ class State:
     robots: tuple[RobotState, ...]
     clock: int = 0
     links: tuple[tuple[int, int], ...] = ()
+    _hash: int = field(default=0, init=False, repr=False, compare=False)  # as Schedule's
+
+    def __hash__(self) -> int:
+        h = self._hash
+        if h == 0:
+            h = hash((self.robots, self.clock, self.links)) or 1
+            object.__setattr__(self, "_hash", h)
+        return h
 
     def own(self, i: int) -> Receipt:
         """Robot ``i``'s receipt of itself: its true task."""

@@ -16,7 +16,8 @@ do something.  There is no geometry: a robot's distance to a place is a fixed ta
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any, cast
 
 from mrtm.model import (
     COLLECTION,
@@ -71,12 +72,42 @@ def distance_table(
     return tuple(rows)
 
 
+class _StepMemo:
+    """``model.step``, each ``(state, action)`` computed once.
+
+    A step is a pure function, and a search repeats many: the environment choices of
+    a state share their first small steps (silence, links, Check Expiration, the
+    first robots' turns), and a search expands a state once per monitor ghost.
+    Measured on ``check("sound")``'s searches: 177k distinct steps of 372k.
+    """
+
+    __slots__ = ("params", "_step", "_memo")
+
+    #: Entries kept before the memo starts afresh (a bound on its memory).
+    LIMIT = 400_000
+
+    def __init__(self, model: Model) -> None:
+        self.params = model.params
+        self._step = model.step
+        self._memo: dict[tuple[State, Action], State] = {}
+
+    def step(self, state: State, action: Action) -> State:
+        key = (state, action)
+        found = self._memo.get(key)
+        if found is None:
+            if len(self._memo) >= self.LIMIT:
+                self._memo.clear()
+            found = self._memo[key] = self._step(state, action)
+        return found
+
+
 @dataclass
 class IterationModel:
     """A model whose steps are whole iterations and whose actions are :class:`Env` choices."""
 
     model: Model
     scenario: Scenario
+    _memo: Any = field(default=None, init=False, repr=False, compare=False)
 
     @staticmethod
     def of(profile: Profile, scenario: Scenario) -> IterationModel:
@@ -98,7 +129,10 @@ class IterationModel:
         out: list[tuple[Action, State]] = []
         prev = state
         world = _ScenarioWorld(self.scenario, env)
-        for action, nxt in iteration_steps(self.model, state, world, env.links, env.silence):
+        if self._memo is None or self._memo._step != self.model.step:
+            self._memo = _StepMemo(self.model)
+        memo = cast(Model, self._memo)  # iteration_steps reads .params and .step only
+        for action, nxt in iteration_steps(memo, state, world, env.links, env.silence):
             if nxt != prev or isinstance(action, Tick):
                 out.append((action, nxt))
             prev = nxt

@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from itertools import permutations
+from typing import NamedTuple
 
 import networkx as nx
 
@@ -96,6 +97,24 @@ def consistency_bound(diam: int) -> int:
     return diam + 1
 
 
+#: Steps :meth:`Monitor._local` remembers before it starts afresh (bounds its memory).
+_MEMO_LIMIT = 400_000
+
+
+class _Local(NamedTuple):
+    """The ghost-free part of a monitor step (:meth:`Monitor._local`)."""
+
+    fired: tuple[str, ...]  # witnesses
+    min_energy: float  # of the alive robots after the step
+    bad: tuple[str, ...]  # state and step properties violated
+    task_changed: bool  # some own task changed
+    busy: tuple[bool, ...]  # per robot: not IDLE after the step
+    link_step: bool
+    links_changed: bool
+    tick: bool
+    reach: list[str]  # merge-algebra laws broken by the schedules an exchange merges
+
+
 class Monitor:
     """Evaluates the run properties of the catalog on small steps.
 
@@ -128,6 +147,7 @@ class Monitor:
         thr = model.params.expiration if threshold is None else threshold
         self.threshold = 3 if thr is None else thr
         self.obs = Observations()
+        self._memo: dict[tuple[State, Action, State], _Local] = {}
 
     # ------------------------------------------------------------------ api
     def init(self, state: State) -> Ghost:
@@ -141,20 +161,59 @@ class Monitor:
         self, ghost: Ghost, pre: State, action: Action, post: State
     ) -> tuple[Ghost, list[str]]:
         """The ghost after ``pre --action--> post`` and the properties violated there."""
-        bad: list[str] = []
+        loc = self._local(pre, action, post)
+        wit = self.obs.witnesses
+        for name in loc.fired:
+            wit[name] += 1
+        if loc.min_energy < self.obs.min_energy:
+            self.obs.min_energy = loc.min_energy
+        bad = list(loc.bad)
+        retired = ghost.retired
+        if "no_stale_resurrection" in self.props and (retired or isinstance(action, Expire)):
+            retired, stale = self._resurrection(retired, pre, action, post)
+            if stale:
+                bad.append("no_stale_resurrection")
+        # iteration bookkeeping
+        g = Ghost(
+            retired,
+            ghost.idle_wait,
+            tuple(b or r for b, r in zip(ghost.busy, loc.busy, strict=True)),
+            ghost.window,
+            ghost.window_links,
+            ghost.task_changed or loc.task_changed,
+            ghost.unstable or (ghost.working and loc.links_changed),
+            ghost.working or not loc.link_step,
+        )
+        if loc.tick:
+            g, more = self._end_iteration(g, post)
+            bad += more
+        return g, bad + loc.reach
+
+    def _local(self, pre: State, action: Action, post: State) -> _Local:
+        """What a step shows whatever the ghost: computed once per step.
+
+        A search takes a step once per ghost the monitors give its state (and a
+        state's environment choices share their first steps), so this is memoized.
+        """
+        key = (pre, action, post)
+        found = self._memo.get(key)
+        if found is not None:
+            return found
+        if len(self._memo) >= _MEMO_LIMIT:
+            self._memo.clear()
         props = self.props
         own_pre = _owns(pre)
         own_post = _owns(post)
-        self._witness(post, own_post)
+        fired = self._witness_names(post, own_post)
         if isinstance(action, Expire) and post != pre:
-            self.obs.witnesses["expiry_happens"] += 1
+            fired.append("expiry_happens")
         if (
             isinstance(action, Act)
             and own_pre[action.robot].task == TaskType.GO_TO_COLLECTION
             and own_post[action.robot].task == TaskType.IDLE
         ):
-            self.obs.witnesses["treasure_completed"] += 1
-        bad += self._state_violations(post, own_post)
+            fired.append("treasure_completed")
+        bad = self._state_violations(post, own_post)
         if "no_double_pick" in props and isinstance(action, Exchange):
             ri, rj = own_post[action.robot], own_post[action.peer]
             if (
@@ -169,49 +228,38 @@ class Monitor:
             and not self._authority_ok(pre, action, own_pre, own_post)
         ):
             bad.append("owner_authority")
-        retired = ghost.retired
-        if "no_stale_resurrection" in props and (retired or isinstance(action, Expire)):
-            retired, stale = self._resurrection(retired, pre, action, post)
-            if stale:
-                bad.append("no_stale_resurrection")
-        # iteration bookkeeping
-        task_changed = ghost.task_changed or any(
-            a.task != b.task for a, b in zip(own_pre, own_post, strict=True)
+        loc = _Local(
+            tuple(fired),
+            min((rs.energy for rs in post.robots if rs.alive), default=float("inf")),
+            tuple(bad),
+            any(a.task != b.task for a, b in zip(own_pre, own_post, strict=True)),
+            tuple(r.task != TaskType.IDLE for r in own_post),
+            isinstance(action, SetLinks | LinkUp | LinkDown | Silence),
+            pre.links != post.links,
+            isinstance(action, Tick),
+            self._reach(pre, action) if self.reach and isinstance(action, Exchange) else [],
         )
-        busy = tuple(
-            b or r.task != TaskType.IDLE for b, r in zip(ghost.busy, own_post, strict=True)
-        )
-        link_step = isinstance(action, SetLinks | LinkUp | LinkDown | Silence)
-        unstable = ghost.unstable or (ghost.working and pre.links != post.links)
-        working = ghost.working or not link_step
-        g = Ghost(
-            retired,
-            ghost.idle_wait,
-            busy,
-            ghost.window,
-            ghost.window_links,
-            task_changed,
-            unstable,
-            working,
-        )
-        if isinstance(action, Tick):
-            g, more = self._end_iteration(g, post)
-            bad += more
-        if self.reach and isinstance(action, Exchange):
-            bad += self._reach(pre, action)
-        return g, bad
+        self._memo[key] = loc
+        return loc
 
     # ------------------------------------------------------------ witnesses
-    def _witness(self, s: State, own: Sequence[Receipt] | None = None) -> None:
-        own = _owns(s) if own is None else own
-        picks = [r.prev_location for r in own if r.task == TaskType.GO_TO_PICK]
-        if len(picks) != len(set(picks)):
-            self.obs.witnesses["pick_conflict"] += 1
-        if any(r.task == TaskType.RECHARGING for r in own):
-            self.obs.witnesses["recharge_happens"] += 1
+    def _witness(self, s: State) -> None:
+        for name in self._witness_names(s, _owns(s)):
+            self.obs.witnesses[name] += 1
         for rs in s.robots:
             if rs.alive and rs.energy < self.obs.min_energy:
                 self.obs.min_energy = rs.energy
+
+    @staticmethod
+    def _witness_names(s: State, own: Sequence[Receipt]) -> list[str]:
+        """The state witnesses ``s`` shows."""
+        fired = []
+        picks = [r.prev_location for r in own if r.task == TaskType.GO_TO_PICK]
+        if len(picks) != len(set(picks)):
+            fired.append("pick_conflict")
+        if any(r.task == TaskType.RECHARGING for r in own):
+            fired.append("recharge_happens")
+        return fired
 
     # ----------------------------------------------------------- properties
     def _state_violations(self, s: State, own: Sequence[Receipt] | None = None) -> list[str]:

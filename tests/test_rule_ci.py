@@ -327,7 +327,8 @@ def test_the_ci_workflow_runs_locally(tmp_path: Path) -> None:
     the site packages of the interpreter running this test, after its own (so pip need
     not download mrtm's dependencies: ``PIP_NO_DEPS``), from ``MRTM_SPEC`` = this
     checkout; the budget is small and ``PYTEST_ADDOPTS`` narrows the catalog to two
-    properties, to keep the test short.
+    properties z3 decides in seconds (the closest-robot clause catches the broken rule),
+    to keep the test short: the searches are tested in process.
     """
     job = parse_workflow(_workflow())["jobs"]["mrtm"]
     install = next(s for s in job["steps"] if "pip install" in s.get("run", ""))
@@ -358,7 +359,7 @@ def test_the_ci_workflow_runs_locally(tmp_path: Path) -> None:
         MRTM_SPEC=str(ROOT),
         MRTM_BUDGET="300",
         PIP_NO_DEPS="1",
-        PYTEST_ADDOPTS="--mrtm-properties no_double_pick,merge_commutative",
+        PYTEST_ADDOPTS="--mrtm-properties closest_keeps,merge_commutative",
     )
     steps = [dict(s) for s in job["steps"]]
     assert _run_steps(steps, env, work), "\n".join(s.get("output", "") for s in steps)
@@ -377,9 +378,9 @@ def test_the_ci_workflow_runs_locally(tmp_path: Path) -> None:
     steps = [dict(s) for s in job["steps"] if "run" not in s or "--mrtm-rule" in s["run"]]
     assert not _run_steps(steps, env, work)
     check = next(s for s in steps if "run" in s)
-    assert "no_double_pick: violated, expected holds" in check["output"]
+    assert "closest_keeps: violated, expected holds" in check["output"]
     traces = sorted((work / upload["with"]["path"]).glob("*.json"))
-    assert [t.name for t in traces] == ["myrules_broken-no_double_pick.json"]
+    assert [t.name for t in traces] == ["myrules_broken-closest_keeps.json"]
     assert load_trace(traces[0]).target == "myrules:broken"
     junit = ET.parse(work / "mrtm-junit.xml").getroot().find("testsuite")
     assert junit is not None and junit.get("failures") == "1"
