@@ -162,12 +162,18 @@ def run_schedule(
     params: Params,
     sched: DisconnectionSchedule,
     monitor_args: dict[str, Any],
+    monitor_memo: dict[Any, Any] | None = None,
 ) -> tuple[IterationModel, State, list[Action], dict[str, int], Monitor]:
-    """Execute a drawn schedule; return the run and the first violating step per property."""
+    """Execute a drawn schedule; return the run and the first violating step per property.
+
+    ``monitor_memo``: the steps the runs of other schedules monitored (with the same
+    ``monitor_args``).  The model's steps are not shared between runs: a rule that
+    is not a function must show as flaky to Hypothesis, not be hidden by a memo.
+    """
     n = params.n_robots
     sc = Scenario("hypothesis", params, distance_table(n, sched.distances, params.n_chargers))
     im = IterationModel.of(profile, sc)
-    mon = Monitor(im.model, **monitor_args)
+    mon = Monitor(im.model, memo=monitor_memo, **monitor_args)
     s = im.init_states()[0]
     ghost = mon.init(s)
     actions: list[Action] = []
@@ -205,6 +211,7 @@ def search(
     strategy = disconnection_schedules(params.n_robots, params.n_treasures, max_segments)
 
     hits: list[DisconnectionSchedule] = []
+    monitor_memo: dict[Any, Any] = {}
 
     def violates(sched: DisconnectionSchedule) -> bool:
         res.examples += 1
@@ -213,7 +220,7 @@ def search(
             # FlakyFailure; stop the search instead and keep the last hit.
             res.exhausted_budget = True
             raise _OutOfTime
-        *_, first, mon = run_schedule(profile, params, sched, margs)
+        *_, first, mon = run_schedule(profile, params, sched, margs, monitor_memo)
         res.obs.merge(mon.obs)
         hit = bool(todo & set(first))
         if hit:
@@ -233,7 +240,7 @@ def search(
             if not hits:
                 break
             sched = hits[-1]
-        _im, init, actions, first, _mon = run_schedule(profile, params, sched, margs)
+        _im, init, actions, first, _mon = run_schedule(profile, params, sched, margs, monitor_memo)
         hit = todo & set(first)
         if not hit:  # the deadline cut the search while shrinking
             break

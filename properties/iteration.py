@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, cast
+from typing import cast
 
 from mrtm.model import (
     COLLECTION,
@@ -72,7 +72,7 @@ def distance_table(
     return tuple(rows)
 
 
-class _StepMemo:
+class StepMemo:
     """``model.step``, each ``(state, action)`` computed once.
 
     A step is a pure function, and a search repeats many: the environment choices of
@@ -81,12 +81,13 @@ class _StepMemo:
     Measured on ``check("sound")``'s searches: 177k distinct steps of 372k.
     """
 
-    __slots__ = ("params", "_step", "_memo")
+    __slots__ = ("model", "params", "_step", "_memo")
 
     #: Entries kept before the memo starts afresh (a bound on its memory).
     LIMIT = 400_000
 
     def __init__(self, model: Model) -> None:
+        self.model = model
         self.params = model.params
         self._step = model.step
         self._memo: dict[tuple[State, Action], State] = {}
@@ -107,7 +108,7 @@ class IterationModel:
 
     model: Model
     scenario: Scenario
-    _memo: Any = field(default=None, init=False, repr=False, compare=False)
+    memo: StepMemo | None = field(default=None, init=False, repr=False, compare=False)
 
     @staticmethod
     def of(profile: Profile, scenario: Scenario) -> IterationModel:
@@ -129,9 +130,9 @@ class IterationModel:
         out: list[tuple[Action, State]] = []
         prev = state
         world = _ScenarioWorld(self.scenario, env)
-        if self._memo is None or self._memo._step != self.model.step:
-            self._memo = _StepMemo(self.model)
-        memo = cast(Model, self._memo)  # iteration_steps reads .params and .step only
+        if self.memo is None or self.memo.model != self.model:
+            self.memo = StepMemo(self.model)
+        memo = cast(Model, self.memo)  # iteration_steps reads .params and .step only
         for action, nxt in iteration_steps(memo, state, world, env.links, env.silence):
             if nxt != prev or isinstance(action, Tick):
                 out.append((action, nxt))

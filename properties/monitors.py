@@ -131,6 +131,9 @@ class Monitor:
     threshold :
         The expiration threshold the deadlock bound is computed from (the model's, or
         the one given when expiry is off).
+    memo :
+        The ghost-free results of steps already monitored, to share with monitors of
+        equal arguments (the runs of one Hypothesis search).
     """
 
     def __init__(
@@ -139,6 +142,7 @@ class Monitor:
         properties: Sequence[str] | None = None,
         reach: Sequence[str] = (),
         threshold: int | None = None,
+        memo: dict[tuple[State, Action, State], _Local] | None = None,
     ) -> None:
         self.model = model
         self.n = model.params.n_robots
@@ -147,7 +151,8 @@ class Monitor:
         thr = model.params.expiration if threshold is None else threshold
         self.threshold = 3 if thr is None else thr
         self.obs = Observations()
-        self._memo: dict[tuple[State, Action, State], _Local] = {}
+        # shared only by monitors of equal arguments (see _local)
+        self._memo = {} if memo is None else memo
 
     # ------------------------------------------------------------------ api
     def init(self, state: State) -> Ghost:
