@@ -13,6 +13,7 @@ visited once per ghost.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from itertools import permutations
@@ -79,6 +80,11 @@ class Observations:
 
 def diameter(n: int, links: Iterable[tuple[int, int]]) -> int | None:
     """Diameter of the link graph on robots ``0..n-1``, or None if it is not connected."""
+    return _diameter(n, tuple(links))
+
+
+@functools.lru_cache(maxsize=4096)  # the monitors ask at every iteration's end
+def _diameter(n: int, links: tuple[tuple[int, int], ...]) -> int | None:
     g = imposed_graph(n, links)
     if n == 1:
         return 0
