@@ -83,7 +83,7 @@ class StepMemo:
 
     __slots__ = ("model", "params", "_step", "_memo")
 
-    #: Entries kept before the memo starts afresh (a bound on its memory).
+    #: The most steps kept (a bound on its memory); later ones are computed, not kept.
     LIMIT = 400_000
 
     def __init__(self, model: Model) -> None:
@@ -96,9 +96,9 @@ class StepMemo:
         key = (state, action)
         found = self._memo.get(key)
         if found is None:
-            if len(self._memo) >= self.LIMIT:
-                self._memo.clear()
-            found = self._memo[key] = self._step(state, action)
+            found = self._step(state, action)
+            if len(self._memo) < self.LIMIT:
+                self._memo[key] = found
         return found
 
 

@@ -103,7 +103,7 @@ def consistency_bound(diam: int) -> int:
     return diam + 1
 
 
-#: Steps :meth:`Monitor._local` remembers before it starts afresh (bounds its memory).
+#: The most steps :meth:`Monitor._local` keeps (a bound on its memory).
 _MEMO_LIMIT = 400_000
 
 
@@ -210,8 +210,6 @@ class Monitor:
         found = self._memo.get(key)
         if found is not None:
             return found
-        if len(self._memo) >= _MEMO_LIMIT:
-            self._memo.clear()
         props = self.props
         own_pre = _owns(pre)
         own_post = _owns(post)
@@ -250,7 +248,8 @@ class Monitor:
             isinstance(action, Tick),
             self._reach(pre, action) if self.reach and isinstance(action, Exchange) else [],
         )
-        self._memo[key] = loc
+        if len(self._memo) < _MEMO_LIMIT:
+            self._memo[key] = loc
         return loc
 
     # ------------------------------------------------------------ witnesses

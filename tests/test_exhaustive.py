@@ -89,6 +89,27 @@ def test_the_pair_scenario_is_exhausted_with_the_pinned_state_count(profile):
     assert res.states == pinned_states(profile)["pair"], res.states
 
 
+def test_the_step_memos_change_nothing_but_time(monkeypatch):
+    """The searches compute each model step and each ghost-free monitor step once
+    (StepMemo, Monitor._local): with both memos off the search is the same, step
+    for step: states, transitions, and the counterexamples found."""
+    from mrtm.properties import iteration, monitors
+
+    def search():
+        s = SEARCHES["pair"]
+        im = IterationModel.of(get_profile("printed"), s.scenario)
+        mon = Monitor(im.model, threshold=s.threshold)
+        res = bfs(im, mon, None, time.perf_counter() + 600, key=s.key())
+        return res.states, res.transitions, res.found, dict(mon.obs.witnesses), len(im.memo._memo)
+
+    on = search()
+    monkeypatch.setattr(iteration.StepMemo, "LIMIT", 0)
+    monkeypatch.setattr(monitors, "_MEMO_LIMIT", 0)
+    off = search()
+    assert on[:4] == off[:4] and on[2]  # printed breaks properties in the pair
+    assert on[4] > 0 and off[4] == 0
+
+
 @pytest.mark.parametrize("profile, expiration", [("printed", "default"), ("authors", None)])
 def test_a_permanent_deadlock_is_a_lasso_that_replays_and_exports(
     tmp_path, capsys, profile, expiration
