@@ -61,12 +61,21 @@ _NO_TIME = NO_TIME
 
 
 @njit(cache=True)
-def _hash(words):  # type: ignore[no-untyped-def]
-    h = np.uint64(0x9E3779B97F4A7C15)
-    for v in words:
-        h = (h ^ np.uint64(v)) * np.uint64(0xBF58476D1CE4E5B9)
-        h ^= h >> np.uint64(31)
-    # splitmix64's finalizer: the slot is taken from the low bits
+def _hash(words, r):  # type: ignore[no-untyped-def]
+    """The 64-bit hash of row ``r`` of ``words`` (int64 words of rows)."""
+    # two interleaved lanes: half the chain of dependent multiplications
+    h0 = np.uint64(0x9E3779B97F4A7C15)
+    h1 = np.uint64(0xD1B54A32D192ED03)
+    w = words.shape[1]
+    for c in range(0, w - 1, 2):
+        h0 = (h0 ^ np.uint64(words[r, c])) * np.uint64(0xBF58476D1CE4E5B9)
+        h1 = (h1 ^ np.uint64(words[r, c + 1])) * np.uint64(0x94D049BB133111EB)
+        h0 ^= h0 >> np.uint64(31)
+        h1 ^= h1 >> np.uint64(29)
+    if w % 2 == 1:
+        h0 = (h0 ^ np.uint64(words[r, w - 1])) * np.uint64(0xBF58476D1CE4E5B9)
+    h = h0 ^ (h1 * np.uint64(0x9E3779B97F4A7C15))
+    # splitmix64's finalizer: the slot is taken from the low bits, the tag from the high
     h ^= h >> np.uint64(30)
     h *= np.uint64(0xBF58476D1CE4E5B9)
     h ^= h >> np.uint64(27)
@@ -74,32 +83,40 @@ def _hash(words):  # type: ignore[no-untyped-def]
     return h ^ (h >> np.uint64(31))
 
 
+#: A table entry: the row's index + 1 in the low 32 bits, the high 32 bits of its
+#: hash above them, so that a probe reads a stored row only when the tags agree.
+_LOW = np.uint64(0xFFFFFFFF)
+
+
 @njit(cache=True)
-def _lookup(table, words, row):  # type: ignore[no-untyped-def]
-    """Slot of ``row`` (as int64 words) in ``table``: holding its index + 1, or 0."""
-    mask = table.shape[0] - 1
-    slot = np.int64(_hash(row) & np.uint64(mask))
-    w = row.shape[0]
+def _lookup(table, words, h, row, r):  # type: ignore[no-untyped-def]
+    """Slot of row ``r`` of ``row`` (hash ``h``) in ``table``: empty, or holding it."""
+    mask = np.uint64(table.shape[0] - 1)
+    tag = h >> np.uint64(32)
+    slot = h & mask
+    w = row.shape[1]
     while True:
-        idx = table[slot]
-        if idx == 0:
+        e = table[slot]
+        if e == 0:
             return slot
-        s = words[idx - 1]
-        same = True
-        for c in range(w):
-            if s[c] != row[c]:
-                same = False
-                break
-        if same:
-            return slot
-        slot = (slot + 1) & mask
+        if (e >> np.uint64(32)) == tag:
+            s = np.int64(e & _LOW) - 1
+            same = True
+            for c in range(w):
+                if words[s, c] != row[r, c]:
+                    same = False
+                    break
+            if same:
+                return slot
+        slot = (slot + np.uint64(1)) & mask
 
 
 @njit(cache=True)
 def _rehash(table, words, count):  # type: ignore[no-untyped-def]
-    new = np.zeros(table.shape[0] * 2, np.int64)
+    new = np.zeros(table.shape[0] * 2, np.uint64)
     for i in range(count):
-        new[_lookup(new, words, words[i])] = i + 1
+        h = _hash(words, i)
+        new[_lookup(new, words, h, words, i)] = (h & ~_LOW) | np.uint64(i + 1)
     return new
 
 
@@ -120,121 +137,130 @@ def _code(fvals, nf, x):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _decode(row, n, cap, fvals, I, D, E, C, A, R, S):  # type: ignore[no-untyped-def]
-    """Fill the arrays from ``row``; returns the clock it is stepped at."""
+def _decode(rows, r, n, cap, fvals, fI, fD, E, C, A, R, S):  # type: ignore[no-untyped-def]
+    """Fill the arrays (``fI``, ``fD``: the receipts' fields, flat) from row ``r``;
+    returns the clock it is stepped at."""
     clock = FAR
     for pos in range(3, 6 * n * n, 6):
-        a = row[pos]
+        a = rows[r, pos]
         if a < 0 and -1 - a <= cap:  # the initial timestamp, its age still exact
             clock = -1 - a + _NO_TIME
-    pos = 0
-    for h in range(n):
-        for k in range(n):
-            I[h, k, 0] = row[pos]
-            I[h, k, 1] = row[pos + 1]
-            I[h, k, 2] = row[pos + 2]
-            a = np.int64(row[pos + 3])  # (int16 arithmetic would overflow in Python)
-            I[h, k, 3] = _NO_TIME if a < 0 else clock - a
-            I[h, k, 4] = row[pos + 4]
-            D[h, k] = fvals[row[pos + 5]]
-            pos += 6
+    for q in range(n * n):
+        pos = 6 * q
+        f = 5 * q
+        fI[f] = rows[r, pos]
+        fI[f + 1] = rows[r, pos + 1]
+        fI[f + 2] = rows[r, pos + 2]
+        a = np.int64(rows[r, pos + 3])  # (int16 arithmetic would overflow in Python)
+        fI[f + 3] = _NO_TIME if a < 0 else clock - a
+        fI[f + 4] = rows[r, pos + 4]
+        fD[q] = fvals[rows[r, pos + 5]]
+    pos = 6 * n * n
     for i in range(n):
-        E[i] = fvals[row[pos]]
-        C[i] = row[pos + 1] != 0
-        A[i] = row[pos + 2] != 0
-        R[i] = row[pos + 3] != 0
-        S[i] = row[pos + 4] != 0
+        E[i] = fvals[rows[r, pos]]
+        C[i] = rows[r, pos + 1] != 0
+        A[i] = rows[r, pos + 2] != 0
+        R[i] = rows[r, pos + 3] != 0
+        S[i] = rows[r, pos + 4] != 0
         pos += 5
     return clock
 
 
 @njit(cache=True)
-def _encode(n, cap, clock, I, D, E, C, A, R, S, fvals, nf, olds, out):  # type: ignore[no-untyped-def]
-    """Write the abstract row of the arrays into ``out``; returns the float count
-    (``-1``: the float table overflowed)."""
+def _encode(n, cap, clock, fI, fD, E, C, A, R, S, fvals, nf, olds, out, o):  # type: ignore[no-untyped-def]
+    """Write the abstract row of the arrays into ``out[o]``; returns the float count
+    (``-1``: the float table overflowed).
+
+    Arrays, never views of them: a view made per leaf costs more (its reference
+    count) than the encoding."""
+    nn = n * n
     m = 0  # distinct ages beyond the cap, ascending: their ranks are their codes
-    pos = 0
-    for h in range(n):
-        for k in range(n):
-            out[pos] = I[h, k, 0]
-            out[pos + 1] = I[h, k, 1]
-            out[pos + 2] = I[h, k, 2]
-            out[pos + 4] = I[h, k, 4]
-            c, nf = _code(fvals, nf, D[h, k])
-            if c < 0:
-                return -1
-            out[pos + 5] = c
-            ts = I[h, k, 3]
-            if ts == _NO_TIME:
-                out[pos + 3] = -1 - min(clock - _NO_TIME, cap + 1)
-            else:
-                a = clock - ts
-                out[pos + 3] = a
-                if a > cap:
-                    j = 0
-                    while j < m and olds[j] < a:
-                        j += 1
-                    if j == m or olds[j] != a:
-                        for q in range(m, j, -1):
-                            olds[q] = olds[q - 1]
-                        olds[j] = a
-                        m += 1
-            pos += 6
-    if m > 0:
-        pos = 0
-        for h in range(n):
-            for k in range(n):
-                a = out[pos + 3]
-                if I[h, k, 3] != _NO_TIME and clock - I[h, k, 3] > cap:
-                    a = clock - I[h, k, 3]
-                    j = 0
-                    while olds[j] != a:
-                        j += 1
-                    out[pos + 3] = cap + 1 + j
-                pos += 6
+    for q in range(nn):
+        ts = fI[5 * q + 3]
+        if ts != _NO_TIME:
+            a = clock - ts
+            if a > cap:
+                j = 0
+                while j < m and olds[j] < a:
+                    j += 1
+                if j == m or olds[j] != a:
+                    for p in range(m, j, -1):
+                        olds[p] = olds[p - 1]
+                    olds[j] = a
+                    m += 1
+    initial = -1 - min(clock - _NO_TIME, cap + 1)
+    # the floats are coded in the order receipts then energies: a new value's code
+    # is its place in that order of first sight
+    full = False  # one exit only: an early return keeps numba from pruning the
+    # reference counts of the arguments, an atomic pair each per call
+    for q in range(nn):
+        f = 5 * q
+        pos = 6 * q
+        out[o, pos] = fI[f]
+        out[o, pos + 1] = fI[f + 1]
+        out[o, pos + 2] = fI[f + 2]
+        out[o, pos + 4] = fI[f + 4]
+        ts = fI[f + 3]
+        if ts == _NO_TIME:
+            out[o, pos + 3] = initial
+        else:
+            a = clock - ts
+            if a > cap:
+                j = 0
+                while olds[j] != a:
+                    j += 1
+                a = cap + 1 + j
+            out[o, pos + 3] = a
+        c, nf = _code(fvals, nf, fD[q])
+        full = full or c < 0
+        out[o, pos + 5] = c
+    pos = 6 * nn
     for i in range(n):
         c, nf = _code(fvals, nf, E[i])
-        if c < 0:
-            return -1
-        out[pos] = c
-        out[pos + 1] = C[i]
-        out[pos + 2] = A[i]
-        out[pos + 3] = R[i]
-        out[pos + 4] = S[i]
+        full = full or c < 0
+        out[o, pos] = c
+        out[o, pos + 1] = C[i]
+        out[o, pos + 2] = A[i]
+        out[o, pos + 3] = R[i]
+        out[o, pos + 4] = S[i]
         pos += 5
-    return nf
+    return -1 if full else nf
 
 
 @njit(cache=True)
-def _next_level(LI, LD, LE, LC, LA, LR, i):  # type: ignore[no-untyped-def]
+def _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i):  # type: ignore[no-untyped-def]
     # Loops, not slice assignments: numba's slice assignment costs seconds to compile
     # in every rule's successor function.
-    n = LI.shape[1]
-    for h in range(n):
-        for k in range(n):
-            for f in range(5):
-                LI[i + 1, h, k, f] = LI[i, h, k, f]
-            LD[i + 1, h, k] = LD[i, h, k]
-        LE[i + 1, h] = LE[i, h]
-        LC[i + 1, h] = LC[i, h]
-        LA[i + 1, h] = LA[i, h]
-        LR[i + 1, h] = LR[i, h]
+    for c in range(fI.shape[0]):
+        SI[i, c] = fI[c]
+    for c in range(fD.shape[0]):
+        SD[i, c] = fD[c]
+    for c in range(E.shape[0]):
+        SE[i, c] = E[c]
+        SC[i, c] = C[c]
+        SA[i, c] = A[c]
+        SR[i, c] = R[c]
 
 
 @njit(cache=True)
-def _clear(links, ok):  # type: ignore[no-untyped-def]
+def _restore(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i):  # type: ignore[no-untyped-def]
+    for c in range(fI.shape[0]):
+        fI[c] = SI[i, c]
+    for c in range(fD.shape[0]):
+        fD[c] = SD[i, c]
+    for c in range(E.shape[0]):
+        E[c] = SE[i, c]
+        C[c] = SC[i, c]
+        A[c] = SA[i, c]
+        R[c] = SR[i, c]
+
+
+@njit(cache=True)
+def _clear(links, ok, out):  # type: ignore[no-untyped-def]
     links[:, :] = False
-    ok[:, :] = False
-
-
-@njit(cache=True)
-def _grow(a, count):  # type: ignore[no-untyped-def]
-    b = np.empty((count * 2,) + a.shape[1:], a.dtype)
-    fa = a.reshape(-1)
-    fb = b.reshape(-1)
-    for c in range(count * (fa.shape[0] // a.shape[0])):
-        fb[c] = fa[c]
-    return b
+    for a in range(ok.shape[1]):
+        for b in range(ok.shape[2]):
+            ok[out, a, b] = False
 
 
 def successors(  # type: ignore[no-untyped-def]
@@ -259,12 +285,26 @@ def successors(  # type: ignore[no-untyped-def]
     Returns the float count (``-1``: the float table overflowed).
     """
     n_pairs = pair_a.shape[0]
-    LI = np.empty((n + 1, n, n, 5), np.int64)  # level i: the arrays before robot i's turn
-    LD = np.empty((n + 1, n, n))
-    LE = np.empty((n + 1, n))
-    LC = np.zeros((n + 1, n), np.bool_)
-    LA = np.zeros((n + 1, n), np.bool_)
-    LR = np.zeros((n + 1, n), np.bool_)
+    n_links = leaves.shape[1]
+    n_sub = leaves.shape[2]
+    # One set of arrays that the kernels step in place, and a copy of it per robot
+    # (as it was before that robot's turn) to go back to: no array is sliced in the
+    # loop, since every view costs two atomic reference counts.
+    I = np.empty((n, n, 5), np.int64)
+    D = np.empty((n, n))
+    E = np.empty(n)
+    C = np.zeros(n, np.bool_)
+    A = np.zeros(n, np.bool_)
+    R = np.zeros(n, np.bool_)
+    fI = I.reshape(n * n * 5)
+    fD = D.reshape(n * n)
+    SI = np.empty((n, n * n * 5), np.int64)
+    SD = np.empty((n, n * n))
+    SE = np.empty((n, n))
+    SC = np.zeros((n, n), np.bool_)
+    SA = np.zeros((n, n), np.bool_)
+    SR = np.zeros((n, n), np.bool_)
+    out_rows = leaves.reshape(leaves.shape[0] * n_links * n_sub, leaves.shape[3])
     S0 = np.zeros(n, np.bool_)
     links = np.zeros((n, n), np.bool_)
     choice = np.zeros(n + 1, np.int64)
@@ -276,18 +316,18 @@ def successors(  # type: ignore[no-untyped-def]
     olds = np.empty(n * n + 1, np.int64)
     for r in range(lo, hi):
         out = r - lo
-        now = _decode(rows[r], n, cap, fvals, LI[0], LD[0], LE[0], LC[0], LA[0], LR[0], S0)
+        now = _decode(rows, r, n, cap, fvals, fI, fD, E, C, A, R, S0)
         if threshold >= 0:  # Check Expiration reads nothing the environment chooses
             for h in range(n):
-                expire(LI[0], LD[0], h, now, threshold)
+                expire(I, D, h, now, threshold)
         m = 0
         for k in range(n):
-            t = LI[0, k, k, 0]
-            is_trav[k] = LA[0, k] and (t == _T0 or t == _T1 or t == _T2)
+            t = I[k, k, 0]
+            is_trav[k] = A[k] and (t == _T0 or t == _T1 or t == _T2)
             if is_trav[k]:
                 pos_of[k] = m
                 m += 1
-        _clear(links, leaf_ok[out])
+        _clear(links, leaf_ok, out)
         for i in range(n):  # a silent robot's links stay down: no choice about them
             free = 0
             for j in range(i + 1, n):
@@ -298,6 +338,7 @@ def successors(  # type: ignore[no-untyped-def]
             n_choices[i] = (2 if is_trav[i] else 1) << free
         i = 0
         choice[0] = 0
+        _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, 0)
         while i >= 0:
             if choice[i] == n_choices[i]:
                 i -= 1
@@ -305,6 +346,8 @@ def successors(  # type: ignore[no-untyped-def]
                     choice[i] += 1
                 continue
             c = choice[i]
+            if c > 0:  # the arrays hold a sibling's turns: back to before robot i's
+                _restore(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i)
             arrive = False
             if is_trav[i]:
                 arrive = (c & 1) == 1
@@ -314,13 +357,6 @@ def successors(  # type: ignore[no-untyped-def]
                 up = ((c >> q) & 1) == 1
                 links[i, j] = up
                 links[j, i] = up
-            _next_level(LI, LD, LE, LC, LA, LR, i)
-            I = LI[i + 1]
-            D = LD[i + 1]
-            E = LE[i + 1]
-            C = LC[i + 1]
-            A = LA[i + 1]
-            R = LR[i + 1]
             t = I[i, i, 0]
             if arrive and A[i] and (t == _T0 or t == _T1 or t == _T2):
                 R[i] = True
@@ -333,6 +369,7 @@ def successors(  # type: ignore[no-untyped-def]
             if i + 1 < n:
                 i += 1
                 choice[i] = 0
+                _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i)
                 continue
             lm = 0  # a leaf: every choice made
             for p in range(n_pairs):
@@ -346,9 +383,8 @@ def successors(  # type: ignore[no-untyped-def]
                     arr |= 1 << k
             li = link_index[lm]
             si = subset_index[m, pm]
-            nf = _encode(
-                n, cap, now + 1, I, D, E, C, A, R, S0, fvals, nf, olds, leaves[out, li, si]
-            )
+            o = (out * n_links + li) * n_sub + si
+            nf = _encode(n, cap, now + 1, fI, fD, E, C, A, R, S0, fvals, nf, olds, out_rows, o)
             if nf < 0:
                 return -1
             leaf_ok[out, li, si] = True
@@ -359,27 +395,36 @@ def successors(  # type: ignore[no-untyped-def]
 
 @njit(cache=True)
 def _insert(  # type: ignore[no-untyped-def]
-    n, lo, hi, max_silent, pair_a, pair_b, link_masks, leaves, leaf_ok, leaf_arr,
+    n, base, lo, hi, max_silent, pair_a, pair_b, link_masks, leaves, leaf_ok, leaf_arr,
     states, count, parent, via, table, src, env, dst, n_edges, record_edges, transitions,
-    max_states,
+    max_states, room,
 ):  # fmt: skip
-    """Take the successors of rows ``lo .. hi-1`` in the Python explorer's order
-    (silence, link set, arrivals), stamping each silence on the row, and add the new
-    ones; stop before a row once more than ``max_states`` states are known.  Returns
-    the arrays (grown as needed), the counts and the next row to expand."""
+    """Take the successors of rows ``lo .. hi-1`` (their leaves from row ``base`` on)
+    in the Python explorer's order (silence, link set, arrivals), stamping each
+    silence on the row, and add the new ones; stop before a row once more than
+    ``max_states`` states are known, or once the arrays may not hold ``room`` more
+    states (or edges).  Returns the counts, the next row to expand and why it
+    stopped (:data:`_DONE`, :data:`_CAPPED`, :data:`_FULL`: grow the arrays and go
+    on from that row).
+
+    No array is grown (so none reassigned) in here: numba counts the references of
+    an array variable assigned in a loop at every pass."""
     n_pairs = pair_a.shape[0]
     n_links = link_masks.shape[0]
     n_sub = leaves.shape[2]
     wp = states.shape[1]
     s_off = 6 * n * n + 4  # a robot's silent flag: s_off + 5 i
-    row = np.zeros(wp, np.int16)
+    row = np.zeros((1, wp), np.int16)
     rw = row.view(np.int64)
     words = states.view(np.int64)
     sil_opts = np.empty(n + 1, np.int64)
     for head in range(lo, hi):
         if count > max_states:
-            return states, count, parent, via, table, src, env, dst, n_edges, transitions, head
-        out = head - lo
+            return count, n_edges, transitions, head, _CAPPED
+        if (count + room > states.shape[0] or 2 * (count + room) > table.shape[0]
+                or (record_edges and n_edges + room > src.shape[0])):  # fmt: skip
+            return count, n_edges, transitions, head, _FULL
+        out = head - base
         n_sil = 0
         for k in range(n):
             if states[head, s_off + 5 * k] != 0:
@@ -412,45 +457,57 @@ def _insert(  # type: ignore[no-untyped-def]
                         break
                     transitions += 1
                     for c in range(wp):
-                        row[c] = leaves[out, li, si, c]
+                        row[0, c] = leaves[out, li, si, c]
                     if sil_opts[o] >= 0:
-                        row[s_off + 5 * sil_opts[o]] = 1
+                        row[0, s_off + 5 * sil_opts[o]] = 1
                     code = (sil_opts[o] + 1) + (n + 1) * (li + n_links * leaf_arr[out, li, si])
-                    slot = _lookup(table, words, rw)
-                    idx = table[slot] - 1
+                    h = _hash(rw, 0)
+                    slot = _lookup(table, words, h, rw, 0)
+                    idx = np.int64(table[slot] & _LOW) - 1
                     if idx < 0:
-                        if count == states.shape[0]:
-                            states = _grow(states, count)
-                            words = states.view(np.int64)
-                            parent = _grow(parent, count)
-                            via = _grow(via, count)
                         for c in range(wp):
-                            states[count, c] = row[c]
+                            states[count, c] = row[0, c]
                         parent[count] = head
                         via[count] = code
                         idx = count
                         count += 1
-                        table[slot] = count
-                        if 2 * count > table.shape[0]:
-                            table = _rehash(table, words, count)
+                        table[slot] = (h & ~_LOW) | np.uint64(count)
                     if record_edges:
-                        if n_edges == src.shape[0]:
-                            src = _grow(src, n_edges)
-                            env = _grow(env, n_edges)
-                            dst = _grow(dst, n_edges)
                         src[n_edges] = head
                         env[n_edges] = code
                         dst[n_edges] = idx
                         n_edges += 1
-    return states, count, parent, via, table, src, env, dst, n_edges, transitions, hi
+    return count, n_edges, transitions, hi, _DONE
+
+
+#: Why :func:`_insert` stopped.
+_DONE, _CAPPED, _FULL = 0, 1, 2
 
 
 @njit(cache=True)
 def _seed(states):  # type: ignore[no-untyped-def]
-    table = np.zeros(4096, np.int64)
+    table = np.zeros(4096, np.uint64)
     words = states.view(np.int64)
-    table[_lookup(table, words, words[0])] = 1
+    h = _hash(words, 0)
+    table[_lookup(table, words, h, words, 0)] = (h & ~_LOW) | np.uint64(1)
     return table
+
+
+@njit(cache=True)
+def _enlarge(a, count, need):  # type: ignore[no-untyped-def]
+    """``a`` with its first ``count`` rows, in an array of at least ``need`` rows (its
+    size doubled as often as needed)."""
+    size = a.shape[0]
+    while size < need:
+        size *= 2
+    if size == a.shape[0]:
+        return a
+    b = np.empty((size,) + a.shape[1:], a.dtype)
+    fa = a.reshape(-1)
+    fb = b.reshape(-1)
+    for c in range(count * (fa.shape[0] // a.shape[0])):
+        fb[c] = fa[c]
+    return b
 
 
 # ------------------------------------------------------------------ the wrapper
@@ -575,24 +632,12 @@ def _initial_row(params: Params, cap: int, fvals: np.ndarray) -> tuple[np.ndarra
     E = np.full(n, float(params.initial_energy))
     flags = [np.zeros(n, np.bool_) for _ in range(4)]
     flags[1][:] = True  # alive
-    row = np.empty(6 * n * n + 5 * n, np.int16)
+    row = np.empty((1, 6 * n * n + 5 * n), np.int16)
     nf = _encode(
-        n,
-        cap,
-        0,
-        I,
-        D,
-        E,
-        flags[0],
-        flags[1],
-        flags[2],
-        flags[3],
-        fvals,
-        0,
-        np.empty(n * n + 1, np.int64),
-        row,
-    )
-    return row, nf
+        n, cap, 0, I.reshape(-1), D.reshape(-1), E, flags[0], flags[1], flags[2], flags[3],
+        fvals, 0, np.empty(n * n + 1, np.int64), row, 0,
+    )  # fmt: skip
+    return row[0], nf
 
 
 def explore_space(
@@ -666,11 +711,13 @@ def explore_space(
     count, n_edges, transitions, head, depth = 1, 0, 0, 0, 0
     levels = [1]
     exhausted = capped = interrupted = False
+    room = (n + 1) * n_links * n_sub  # the most successors of a row
     # compile (or load) both functions on an empty range first: seconds are search time
     succ(states, 0, 0, n, cap, threshold, pa, pb, index, sub_index, dist, fvals, nf, leaves,
          leaf_ok, leaf_arr)  # fmt: skip
-    _insert(n, 0, 0, max_silent, pa, pb, masks, leaves, leaf_ok, leaf_arr, states, count,
-            parent, via, table, src, env, dst, n_edges, edges, transitions, max_states)  # fmt: skip
+    _insert(n, 0, 0, 0, max_silent, pa, pb, masks, leaves, leaf_ok, leaf_arr, states, count,
+            parent, via, table, src, env, dst, n_edges, edges, transitions, max_states,
+            room)  # fmt: skip
     t0 = time.perf_counter()
     try:
         while max_depth is None or depth < max_depth:
@@ -687,13 +734,25 @@ def explore_space(
                         "makes this space unbounded under the time abstraction "
                         "(set alpha = gamma = 0)"
                     )
-                (states, count, parent, via, table, src, env, dst, n_edges, transitions,
-                 done) = _insert(
-                    n, head, hi, max_silent, pa, pb, masks, leaves, leaf_ok, leaf_arr,
-                    states, count, parent, via, table, src, env, dst, n_edges, edges,
-                    transitions, max_states,
-                )  # fmt: skip
-                capped = done < hi
+                done = head
+                while True:
+                    count, n_edges, transitions, done, why = _insert(
+                        n, head, done, hi, max_silent, pa, pb, masks, leaves, leaf_ok,
+                        leaf_arr, states, count, parent, via, table, src, env, dst, n_edges,
+                        edges, transitions, max_states, room,
+                    )  # fmt: skip
+                    if why != _FULL:
+                        break
+                    states = _enlarge(states, count, count + room)
+                    parent = _enlarge(parent, count, count + room)
+                    via = _enlarge(via, count, count + room)
+                    while 2 * (count + room) > table.shape[0]:
+                        table = _rehash(table, states.view(np.int64), count)
+                    if edges:
+                        src = _enlarge(src, n_edges, n_edges + room)
+                        env = _enlarge(env, n_edges, n_edges + room)
+                        dst = _enlarge(dst, n_edges, n_edges + room)
+                capped = why == _CAPPED
                 head = done
                 if progress is not None:
                     progress(count, depth)

@@ -237,11 +237,15 @@ def _interpreted_explorer(monkeypatch):
     import types
 
     import numpy as np
+    from numba.core.registry import CPUDispatcher
 
     from mrtm.reference_impl import kernels, statespace
 
-    for name in ("_hash", "_lookup", "_rehash", "_code", "_decode", "_encode",
-                 "_next_level", "_clear", "_grow", "_insert", "_seed"):  # fmt: skip
+    compiled_functions = [
+        name for name, value in vars(statespace).items() if isinstance(value, CPUDispatcher)
+    ]
+    assert "_insert" in compiled_functions and "_encode" in compiled_functions
+    for name in compiled_functions:
         monkeypatch.setattr(statespace, name, getattr(statespace, name).py_func)
 
     def python_successors(profile, params):
