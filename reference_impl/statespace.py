@@ -35,7 +35,10 @@ from itertools import combinations
 from typing import Any
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic, overload
 
 from mrtm.model import (
     COLLECTION,
@@ -88,6 +91,33 @@ def _hash(words, r):  # type: ignore[no-untyped-def]
 _LOW = np.uint64(0xFFFFFFFF)
 
 
+def _prefetch(a, i):  # type: ignore[no-untyped-def]
+    """Ask for ``a[i]`` to be brought into the cache: a hint, no effect on any
+    result (nothing at all in Python)."""
+
+
+@intrinsic
+def _prefetch_at(typingctx, a, i):  # type: ignore[no-untyped-def]
+    def codegen(context, builder, sig, args):  # type: ignore[no-untyped-def]
+        aryty = sig.args[0]
+        ary = context.make_array(aryty)(context, builder, value=args[0])
+        at = context.cast(builder, args[1], sig.args[1], types.intp)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [at], wraparound=False)
+        i32 = ir.IntType(32)
+        fnty = ir.FunctionType(ir.VoidType(), [ptr.type, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.prefetch.p0")
+        # a read, kept in every cache level, of data
+        builder.call(fn, [ptr, ir.Constant(i32, 0), ir.Constant(i32, 3), ir.Constant(i32, 1)])
+        return context.get_dummy_value()
+
+    return types.void(a, i), codegen
+
+
+@overload(_prefetch)
+def _prefetch_compiled(a, i):  # type: ignore[no-untyped-def]
+    return lambda a, i: _prefetch_at(a, i)
+
+
 @njit(cache=True)
 def _lookup(table, words, h, row, r):  # type: ignore[no-untyped-def]
     """Slot of row ``r`` of ``row`` (hash ``h``) in ``table``: empty, or holding it."""
@@ -120,7 +150,7 @@ def _rehash(table, words, count):  # type: ignore[no-untyped-def]
     return new
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _code(fvals, nf, x):  # type: ignore[no-untyped-def]
     """The code of float ``x`` (``-0.0`` is ``0.0``, as in the Python key); a new value
     is appended.  Returns ``(code, count of values)``; code ``-1``: the table is full."""
@@ -136,7 +166,7 @@ def _code(fvals, nf, x):  # type: ignore[no-untyped-def]
     return nf, nf + 1
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _decode(rows, r, n, cap, fvals, fI, fD, E, C, A, R, S):  # type: ignore[no-untyped-def]
     """Fill the arrays (``fI``, ``fD``: the receipts' fields, flat) from row ``r``;
     returns the clock it is stepped at."""
@@ -166,7 +196,7 @@ def _decode(rows, r, n, cap, fvals, fI, fD, E, C, A, R, S):  # type: ignore[no-u
     return clock
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _encode(n, cap, clock, fI, fD, E, C, A, R, S, fvals, nf, olds, out, o):  # type: ignore[no-untyped-def]
     """Write the abstract row of the arrays into ``out[o]``; returns the float count
     (``-1``: the float table overflowed).
@@ -227,7 +257,7 @@ def _encode(n, cap, clock, fI, fD, E, C, A, R, S, fvals, nf, olds, out, o):  # t
     return -1 if full else nf
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i):  # type: ignore[no-untyped-def]
     # Loops, not slice assignments: numba's slice assignment costs seconds to compile
     # in every rule's successor function.
@@ -242,7 +272,7 @@ def _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i):  # type: ignore[no-unt
         SR[i, c] = R[c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _restore(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i):  # type: ignore[no-untyped-def]
     for c in range(fI.shape[0]):
         fI[c] = SI[i, c]
@@ -255,7 +285,7 @@ def _restore(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i):  # type: ignore[no-
         R[c] = SR[i, c]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _clear(links, ok, out):  # type: ignore[no-untyped-def]
     links[:, :] = False
     for a in range(ok.shape[1]):
@@ -338,7 +368,8 @@ def successors(  # type: ignore[no-untyped-def]
             n_choices[i] = (2 if is_trav[i] else 1) << free
         i = 0
         choice[0] = 0
-        _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, 0)
+        if n_choices[0] > 1:
+            _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, 0)
         while i >= 0:
             if choice[i] == n_choices[i]:
                 i -= 1
@@ -369,7 +400,8 @@ def successors(  # type: ignore[no-untyped-def]
             if i + 1 < n:
                 i += 1
                 choice[i] = 0
-                _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i)
+                if n_choices[i] > 1:  # else no sibling comes back to this point
+                    _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i)
                 continue
             lm = 0  # a leaf: every choice made
             for p in range(n_pairs):
@@ -413,10 +445,15 @@ def _insert(  # type: ignore[no-untyped-def]
     n_links = link_masks.shape[0]
     n_sub = leaves.shape[2]
     wp = states.shape[1]
+    ww = wp // 4
     s_off = 6 * n * n + 4  # a robot's silent flag: s_off + 5 i
-    row = np.zeros((1, wp), np.int16)
-    rw = row.view(np.int64)
+    succ = np.zeros((room, wp), np.int16)  # one row's successors, silence stamped
+    sw = succ.view(np.int64)
+    hashes = np.empty(room, np.uint64)
+    codes = np.empty(room, np.int64)
     words = states.view(np.int64)
+    flat = words.reshape(-1)
+    mask = np.uint64(table.shape[0] - 1)
     sil_opts = np.empty(n + 1, np.int64)
     for head in range(lo, hi):
         if count > max_states:
@@ -436,6 +473,7 @@ def _insert(  # type: ignore[no-untyped-def]
                 if states[head, s_off + 5 * k] == 0:
                     sil_opts[n_opts] = k
                     n_opts += 1
+        nt = 0
         for o in range(n_opts):
             quiet = 0
             for k in range(n):
@@ -455,28 +493,41 @@ def _insert(  # type: ignore[no-untyped-def]
                 for si in range(n_sub):
                     if not leaf_ok[out, li, si]:
                         break
-                    transitions += 1
                     for c in range(wp):
-                        row[0, c] = leaves[out, li, si, c]
+                        succ[nt, c] = leaves[out, li, si, c]
                     if sil_opts[o] >= 0:
-                        row[0, s_off + 5 * sil_opts[o]] = 1
-                    code = (sil_opts[o] + 1) + (n + 1) * (li + n_links * leaf_arr[out, li, si])
-                    h = _hash(rw, 0)
-                    slot = _lookup(table, words, h, rw, 0)
-                    idx = np.int64(table[slot] & _LOW) - 1
-                    if idx < 0:
-                        for c in range(wp):
-                            states[count, c] = row[0, c]
-                        parent[count] = head
-                        via[count] = code
-                        idx = count
-                        count += 1
-                        table[slot] = (h & ~_LOW) | np.uint64(count)
-                    if record_edges:
-                        src[n_edges] = head
-                        env[n_edges] = code
-                        dst[n_edges] = idx
-                        n_edges += 1
+                        succ[nt, s_off + 5 * sil_opts[o]] = 1
+                    codes[nt] = (sil_opts[o] + 1) + (n + 1) * (li + n_links * leaf_arr[out, li, si])
+                    h = _hash(sw, nt)
+                    hashes[nt] = h
+                    _prefetch(table, h & mask)
+                    nt += 1
+        # The slots, then the rows they point to, are fetched for all of the row's
+        # successors before the first is looked up: their memory latencies overlap.
+        for t in range(nt):
+            e = table[hashes[t] & mask]
+            if e != 0 and (e >> np.uint64(32)) == (hashes[t] >> np.uint64(32)):
+                at = (np.int64(e & _LOW) - 1) * ww
+                _prefetch(flat, at)
+                _prefetch(flat, at + ww - 1)
+        transitions += nt
+        for t in range(nt):
+            h = hashes[t]
+            slot = _lookup(table, words, h, sw, t)
+            idx = np.int64(table[slot] & _LOW) - 1
+            if idx < 0:
+                for c in range(wp):
+                    states[count, c] = succ[t, c]
+                parent[count] = head
+                via[count] = codes[t]
+                idx = count
+                count += 1
+                table[slot] = (h & ~_LOW) | np.uint64(count)
+            if record_edges:
+                src[n_edges] = head
+                env[n_edges] = codes[t]
+                dst[n_edges] = idx
+                n_edges += 1
     return count, n_edges, transitions, hi, _DONE
 
 
