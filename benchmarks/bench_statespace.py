@@ -8,10 +8,12 @@ expiration threshold 1 and 2.  For every built-in profile: the compiled explorer
 exhaustion for the pair and to --python-depth for the trio (it would take minutes to
 exhaust).  Both count the same states and transitions (``tests/test_statespace.py``);
 the ratio is taken on the same work: the compiled explorer to the Python depth.
-Then n = 4, tried within --quad-cap states.
+Then n = 4, tried within --quad-cap states, and a summary: the compiled explorer's
+distinct states per second (median of the runs) per profile and space.  --no-python
+leaves the Python explorer (and the n = 4 try) out: only the compiled figures.
 
     python benchmarks/bench_statespace.py [--repeat 3] [--python-depth 3] [--cap 3000000]
-        [--quad-cap 2000000] [--profiles sound,printed]
+        [--quad-cap 2000000] [--profiles sound,printed] [--no-python]
 """
 
 from __future__ import annotations
@@ -63,7 +65,10 @@ def main() -> None:
     ap.add_argument("--quad-cap", type=int, default=2_000_000)
     ap.add_argument("--cap", type=int, default=3_000_000, help="state budget per space")
     ap.add_argument("--profiles", default=",".join(sorted(PROFILES)))
+    ap.add_argument("--no-python", action="store_true", help="the compiled explorer only")
     args = ap.parse_args()
+    spaces = [(n, thr) for n in (2, 3) for thr in (1, 2)]
+    summary: dict[str, dict[tuple[int, int], str]] = {}
     print(
         f"{'profile':<14} {'n':>1} {'thr':>3} {'states':>9} {'trans':>10} {'depth':>5} "
         f"{'exh':>3} {'s':>7} {'states/s':>9} {'trans/s':>9} | {'python (same work)':<26} "
@@ -73,6 +78,16 @@ def main() -> None:
         for n in (2, 3):
             for thr in (1, 2):
                 sp, secs = compiled(profile, n, thr, args.repeat, max_states=args.cap)
+                rate = f"{sp.states / secs:,.0f}" + ("" if sp.exhausted else "*")
+                summary.setdefault(profile, {})[(n, thr)] = rate
+                if args.no_python:
+                    print(
+                        f"{profile:<14} {n:>1} {thr:>3} {sp.states:>9} {sp.transitions:>10} "
+                        f"{sp.depth:>5} {'yes' if sp.exhausted else 'no':>3} {secs:>7.2f} "
+                        f"{sp.states / secs:>9.0f} {sp.transitions / secs:>9.0f} |",
+                        flush=True,
+                    )
+                    continue
                 depth = None if n == 2 else args.python_depth
                 states, trans, pdepth, psecs = python(profile, n, thr, depth)
                 if depth is None:
@@ -87,6 +102,12 @@ def main() -> None:
                     f"{psecs / same:>7.0f}x",
                     flush=True,
                 )
+    print(f"\ndistinct states per second, median of {args.repeat} runs (*: stopped at --cap)")
+    print(f"{'profile':<14} " + " ".join(f"{f'n{n} thr{t}':>11}" for n, t in spaces))
+    for profile, rates in summary.items():
+        print(f"{profile:<14} " + " ".join(f"{rates[s]:>11}" for s in spaces))
+    if args.no_python:
+        return
     t0 = time.perf_counter()
     quad = explore_space(
         PROFILES["sound"], params(4, 1), distance_table(4, ROWS), max_states=args.quad_cap

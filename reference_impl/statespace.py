@@ -142,8 +142,8 @@ def _lookup(table, words, h, row, r):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
-def _rehash(table, words, count):  # type: ignore[no-untyped-def]
-    new = np.zeros(table.shape[0] * 2, np.uint64)
+def _rehash(new, words, count):  # type: ignore[no-untyped-def]
+    """Enter rows ``0 .. count-1`` in the empty table ``new``."""
     for i in range(count):
         h = _hash(words, i)
         new[_lookup(new, words, h, words, i)] = (h & ~_LOW) | np.uint64(i + 1)
@@ -544,20 +544,18 @@ def _seed(states):  # type: ignore[no-untyped-def]
     return table
 
 
-@njit(cache=True)
-def _enlarge(a, count, need):  # type: ignore[no-untyped-def]
+def _enlarge(a: np.ndarray, count: int, need: int) -> np.ndarray:
     """``a`` with its first ``count`` rows, in an array of at least ``need`` rows (its
-    size doubled as often as needed)."""
+    size doubled as often as needed).  Allocated by numpy, which asks the kernel for
+    huge pages for a large array (numba's allocator does not): the table and the rows
+    are read at random, and with small pages every read would miss the TLB too."""
     size = a.shape[0]
     while size < need:
         size *= 2
     if size == a.shape[0]:
         return a
     b = np.empty((size,) + a.shape[1:], a.dtype)
-    fa = a.reshape(-1)
-    fb = b.reshape(-1)
-    for c in range(count * (fa.shape[0] // a.shape[0])):
-        fb[c] = fa[c]
+    b[:count] = a[:count]
     return b
 
 
@@ -769,6 +767,7 @@ def explore_space(
     _insert(n, 0, 0, 0, max_silent, pa, pb, masks, leaves, leaf_ok, leaf_arr, states, count,
             parent, via, table, src, env, dst, n_edges, edges, transitions, max_states,
             room)  # fmt: skip
+    _rehash(np.zeros(1, np.uint64), states.view(np.int64), 0)
     t0 = time.perf_counter()
     try:
         while max_depth is None or depth < max_depth:
@@ -797,8 +796,11 @@ def explore_space(
                     states = _enlarge(states, count, count + room)
                     parent = _enlarge(parent, count, count + room)
                     via = _enlarge(via, count, count + room)
-                    while 2 * (count + room) > table.shape[0]:
-                        table = _rehash(table, states.view(np.int64), count)
+                    if 2 * (count + room) > table.shape[0]:
+                        size = table.shape[0]
+                        while 2 * (count + room) > size:
+                            size *= 2
+                        table = _rehash(np.zeros(size, np.uint64), states.view(np.int64), count)
                     if edges:
                         src = _enlarge(src, n_edges, n_edges + room)
                         env = _enlarge(env, n_edges, n_edges + room)
