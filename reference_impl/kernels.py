@@ -196,14 +196,28 @@ def _heartbeat_body(n: int, i: int) -> Program:
     return program(g, _store_receipt(g, "hi", i, fresh, "the heartbeat"))
 
 
-def _fingerprint() -> str:
-    """Digest of the code that turns traces into machine code (a change invalidates caches)."""
+def _source_digest(*modules: Any) -> str:
+    h = hashlib.sha256()
+    for mod in modules:
+        h.update(Path(str(mod.__file__)).read_bytes())
+    return h.hexdigest()
+
+
+def _import_time_digests() -> tuple[str, str]:
     from mrtm.model import codegen
 
-    h = hashlib.sha256()
-    for mod in (codegen, llvmgen, engine, physics):
-        h.update(Path(str(mod.__file__)).read_bytes())
-    return h.hexdigest()[:16]
+    return _source_digest(codegen, llvmgen, engine, physics)[:16], _source_digest(statespace)[:12]
+
+
+# Read when the modules are imported, not when a kernel is first compiled: a source
+# edited while a process runs must not name the cache of the code that process loaded
+# (a later process would load that stale code under the new source's name).
+_CODE_DIGEST, _EXPLORER_DIGEST = _import_time_digests()
+
+
+def _fingerprint() -> str:
+    """Digest of the code that turns traces into machine code (a change invalidates caches)."""
+    return _CODE_DIGEST
 
 
 _HEADER = (
@@ -426,8 +440,7 @@ def compile_explorer(profile: Profile, params: Params) -> Any:
         if found is None:
             # numba keys the cache on a file: one per rule module and explorer source,
             # so that a change to statespace.py recompiles the explorer, not the engine
-            digest = hashlib.sha256(Path(str(statespace.__file__)).read_bytes()).hexdigest()[:12]
-            path = kern.path.with_name(f"{kern.digest}_explore_{digest}.py")
+            path = kern.path.with_name(f"{kern.digest}_explore_{_EXPLORER_DIGEST}.py")
             if not path.exists():
                 tmp = path.with_suffix(f".{os.getpid()}.tmp")
                 tmp.write_text(

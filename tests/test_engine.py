@@ -237,3 +237,15 @@ def test_runs_are_deterministic_across_processes_and_hash_seeds():
     assert len(outs) == 1
     here = simulate_fast(SimConfig(iterations=3000, seed=42))
     assert json.loads(outs.pop()) == [here.metrics, here.energies, here.own_task_strings()[-1]]
+
+
+def test_kernel_cache_names_come_from_the_sources_as_imported(monkeypatch):
+    """A source edited while a process runs must not rename the cache of the code that
+    process loaded: the digests are read at import, not at the first compile."""
+    from pathlib import Path
+
+    from mrtm.reference_impl import kernels
+
+    before = kernels._fingerprint()
+    monkeypatch.setattr(Path, "read_bytes", lambda self: b"# edited after import\n")
+    assert kernels._fingerprint() == before
