@@ -612,12 +612,20 @@ def test_odd_link_files_end_in_one_line(tmp_path: Path, capsys: pytest.CaptureFi
 
 
 def _raised_again(make: Callable[[], object]) -> None:
-    """The Ctrl-C that ``make()``'s finalizer swallows reaches the main thread soon."""
+    """The Ctrl-C that ``make()``'s finalizer swallows reaches the main thread soon.
+
+    As at a terminal: a suite started in the background (nohup, ``&``) runs with
+    SIGINT ignored, and then CPython's ``interrupt_main`` does nothing (the CI of a
+    fresh clone run so failed here)."""
     deadline = time.monotonic() + 30
-    with pytest.raises(KeyboardInterrupt):
-        make()
-        while time.monotonic() < deadline:
-            time.sleep(0.01)
+    before = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            make()
+            while time.monotonic() < deadline:
+                time.sleep(0.01)
+    finally:
+        signal.signal(signal.SIGINT, before)
 
 
 def test_after_ctrl_c_finalizer_noise_is_dropped_and_the_rest_kept() -> None:
