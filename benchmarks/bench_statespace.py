@@ -80,13 +80,13 @@ def main() -> None:
                 sp, secs = compiled(profile, n, thr, args.repeat, max_states=args.cap)
                 rate = f"{sp.states / secs:,.0f}" + ("" if sp.exhausted else "*")
                 summary.setdefault(profile, {})[(n, thr)] = rate
+                left = (
+                    f"{profile:<14} {n:>1} {thr:>3} {sp.states:>9} {sp.transitions:>10} "
+                    f"{sp.depth:>5} {'yes' if sp.exhausted else 'no':>3} {secs:>7.2f} "
+                    f"{sp.states / secs:>9.0f} {sp.transitions / secs:>9.0f} |"
+                )
                 if args.no_python:
-                    print(
-                        f"{profile:<14} {n:>1} {thr:>3} {sp.states:>9} {sp.transitions:>10} "
-                        f"{sp.depth:>5} {'yes' if sp.exhausted else 'no':>3} {secs:>7.2f} "
-                        f"{sp.states / secs:>9.0f} {sp.transitions / secs:>9.0f} |",
-                        flush=True,
-                    )
+                    print(left, flush=True)
                     continue
                 depth = None if n == 2 else args.python_depth
                 states, trans, pdepth, psecs = python(profile, n, thr, depth)
@@ -95,11 +95,8 @@ def main() -> None:
                 else:
                     _, same = compiled(profile, n, thr, args.repeat, max_depth=depth)
                 print(
-                    f"{profile:<14} {n:>1} {thr:>3} {sp.states:>9} {sp.transitions:>10} "
-                    f"{sp.depth:>5} {'yes' if sp.exhausted else 'no':>3} {secs:>7.2f} "
-                    f"{sp.states / secs:>9.0f} {sp.transitions / secs:>9.0f} | "
-                    f"{states:>7} st d{pdepth:<2} {psecs:>6.1f} s {states / psecs:>6.0f}/s "
-                    f"{psecs / same:>7.0f}x",
+                    f"{left} {states:>7} st d{pdepth:<2} {psecs:>6.1f} s "
+                    f"{states / psecs:>6.0f}/s {psecs / same:>7.0f}x",
                     flush=True,
                 )
     print(f"\ndistinct states per second, median of {args.repeat} runs (*: stopped at --cap)")

@@ -150,6 +150,17 @@ def idle_receipt(
     return Receipt(TaskType.IDLE, NO_PLACE, robot_id, NO_PLACE, timestamp, priority, distance)
 
 
+def cached_hash(obj: Any, values: tuple[Any, ...]) -> int:
+    """The hash of ``values`` (an immutable object's fields), computed once and kept in
+    ``obj._hash`` (0: not yet).  The searches hash states, robot states and schedules
+    many times, as part of every state they look up."""
+    h: int = obj._hash
+    if h == 0:
+        h = hash(values) or 1
+        object.__setattr__(obj, "_hash", h)
+    return h
+
+
 @dataclass(frozen=True, slots=True)
 class Schedule:
     """A task schedule: exactly one receipt per robot, indexed by robot id.
@@ -171,16 +182,10 @@ class Schedule:
     """
 
     receipts: tuple[Receipt, ...]
-    # The searches hash a schedule many times (as part of every state they look up);
-    # it is immutable, so its hash is computed once (0: not yet).
-    _hash: int = field(default=0, init=False, repr=False, compare=False)
+    _hash: int = field(default=0, init=False, repr=False, compare=False)  # cached_hash's
 
     def __hash__(self) -> int:
-        h = self._hash
-        if h == 0:
-            h = hash(self.receipts) or 1
-            object.__setattr__(self, "_hash", h)
-        return h
+        return cached_hash(self, (self.receipts,))
 
     def __post_init__(self) -> None:
         if not self.receipts:

@@ -24,6 +24,7 @@ from .receipt import (
     TRAVEL_TASKS,
     Receipt,
     Schedule,
+    cached_hash,
     initial_schedule,
 )
 from .rules import Profile
@@ -90,15 +91,11 @@ class RobotState:
     alive: bool = True
     arrived: bool = False
     silent: bool = False
-    _hash: int = field(default=0, init=False, repr=False, compare=False)  # as Schedule's
+    _hash: int = field(default=0, init=False, repr=False, compare=False)  # cached_hash's
 
     def __hash__(self) -> int:
-        h = self._hash
-        if h == 0:
-            h = hash((self.schedule, self.energy, self.carrying, self.alive, self.arrived,
-                      self.silent)) or 1  # fmt: skip
-            object.__setattr__(self, "_hash", h)
-        return h
+        fields = (self.schedule, self.energy, self.carrying, self.alive, self.arrived, self.silent)
+        return cached_hash(self, fields)
 
     def own(self, i: int) -> Receipt:
         return self.schedule[i]
@@ -111,14 +108,10 @@ class State:
     robots: tuple[RobotState, ...]
     clock: int = 0
     links: tuple[tuple[int, int], ...] = ()
-    _hash: int = field(default=0, init=False, repr=False, compare=False)  # as Schedule's
+    _hash: int = field(default=0, init=False, repr=False, compare=False)  # cached_hash's
 
     def __hash__(self) -> int:
-        h = self._hash
-        if h == 0:
-            h = hash((self.robots, self.clock, self.links)) or 1
-            object.__setattr__(self, "_hash", h)
-        return h
+        return cached_hash(self, (self.robots, self.clock, self.links))
 
     def own(self, i: int) -> Receipt:
         """Robot ``i``'s receipt of itself: its true task."""

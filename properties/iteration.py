@@ -130,7 +130,7 @@ class IterationModel:
         out: list[tuple[Action, State]] = []
         prev = state
         world = _ScenarioWorld(self.scenario, env)
-        if self.memo is None or self.memo.model != self.model:
+        if self.memo is None or self.memo.model is not self.model:  # identity: per iteration
             self.memo = StepMemo(self.model)
         memo = cast(Model, self.memo)  # iteration_steps reads .params and .step only
         for action, nxt in iteration_steps(memo, state, world, env.links, env.silence):
