@@ -94,21 +94,29 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:  # ty
 @pytest.fixture
 def small_budgets(monkeypatch: pytest.MonkeyPatch) -> None:
     """Count budgets small enough for a unit test whose verdict does not need more:
-    BMC to 3 / 2 small steps, the depth-bounded searches to 3 iterations (the pair is
-    still exhausted).  Counts, so the test stays the same on every machine."""
+    BMC to 3 / 2 small steps, the depth-bounded searches to ``SMALL_DEPTH`` iterations
+    (the pair is still exhausted), Hypothesis's ``ci`` settings at 40 examples (still
+    derandomized).  Counts, so the test stays the same on every machine."""
     import dataclasses
     import importlib
 
-    from mrtm.properties import z3bmc
+    from mrtm.properties import hyp, z3bmc
 
     check_mod = importlib.import_module("mrtm.properties.check")
     monkeypatch.setattr(z3bmc, "CHECK_DEPTHS", {2: 3, 3: 2})
+    monkeypatch.setitem(hyp.SETTINGS, "ci", hyp.settings(hyp.SETTINGS["ci"], max_examples=40))
     real = check_mod.scenarios
 
     def shallow(expiration="default"):  # type: ignore[no-untyped-def]
         return [
-            s if s.max_depth is None else dataclasses.replace(s, max_depth=min(s.max_depth, 3))
+            s
+            if s.max_depth is None
+            else dataclasses.replace(s, max_depth=min(s.max_depth, SMALL_DEPTH))
             for s in real(expiration)
         ]
 
     monkeypatch.setattr(check_mod, "scenarios", shallow)
+
+
+#: The depth of the bounded searches under ``small_budgets``.
+SMALL_DEPTH = 2

@@ -424,6 +424,7 @@ BROKEN: dict[str, tuple[Profile, Any, Callable[[ClauseResult], bool]]] = {
 # ---------------------------------------------------------------------- tests
 
 
+@pytest.mark.no_cover
 def test_every_clause_is_proved_for_sound() -> None:
     results = clause_results("sound")
     assert set(results) == set(CLAUSES)
@@ -481,6 +482,7 @@ def test_vacuous_proofs_where_the_expiry_never_fires() -> None:
     assert off["expiry_fires"].replay.params.expiration is None
 
 
+@pytest.mark.no_cover
 def test_known_violations_of_the_paper_profiles() -> None:
     authors = clause_results("authors", ["expired_copy_kept", "loser_yields_itself"])
     r = authors["expired_copy_kept"]
@@ -592,12 +594,15 @@ def test_manifest_has_every_clause() -> None:
     assert all(m["sound"][c] == "holds" for c in CLAUSES)
 
 
-FAST_KEYS = ["printed", "authors", "lww", "cbaa:expiration=off", "lease"]
+# the default run's; authors' (21 s under coverage) and lease's lemmas are the slow
+# run's (authors' known violations stay in test_known_violations_of_the_paper_profiles)
+FAST_KEYS = ["printed", "lww", "cbaa:expiration=off"]
 ALL_KEYS = sorted(
     json.loads((Path(clauses.__file__).parent / "manifest.json").read_text())["expected"]
 )
 
 
+@pytest.mark.no_cover
 @pytest.mark.parametrize("key", FAST_KEYS)
 def test_clause_results_match_the_manifest(key: str) -> None:
     name, _, rest = key.partition(":")

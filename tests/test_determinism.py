@@ -13,7 +13,7 @@ from contextlib import contextmanager
 
 import pytest
 
-from mrtm.properties import check, z3bmc
+from mrtm.properties import check
 
 
 def _burn() -> None:
@@ -41,8 +41,8 @@ def _outcome(report):
     )
 
 
-def test_verdicts_and_state_counts_do_not_move_with_load(monkeypatch):
-    monkeypatch.setattr(z3bmc, "CHECK_DEPTHS", {2: 3, 3: 2})  # small count budgets: seconds
+@pytest.mark.no_cover
+def test_verdicts_and_state_counts_do_not_move_with_load(small_budgets):
     props = ["no_double_pick", "no_permanent_deadlock", "owner_authority", "pick_conflict"]
     alone = _outcome(check("printed", properties=props))
     with busy():

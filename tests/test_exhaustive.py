@@ -50,12 +50,14 @@ def _reachable(im, mon, depth):
     return seen
 
 
+@pytest.mark.no_cover
 @pytest.mark.parametrize("profile", sorted(PROFILES))
 @pytest.mark.parametrize(
     "name, depth",
     [
-        ("pair", 4),
+        ("pair", 3),
         ("trio", 1),
+        pytest.param("pair", 4, marks=pytest.mark.slow),
         pytest.param("pair", 8, marks=pytest.mark.slow),
         pytest.param("trio", 2, marks=pytest.mark.slow),
     ],
@@ -79,7 +81,12 @@ def test_the_time_abstraction_is_exact_on_every_reachable_state(profile, name, d
     assert compared > 100
 
 
-@pytest.mark.parametrize("profile", sorted(PROFILES))
+@pytest.mark.no_cover
+@pytest.mark.parametrize(
+    "profile",
+    # lww's pair space is the largest (11 s alone, 30 s under coverage): the slow run's
+    [pytest.param(p, marks=pytest.mark.slow) if p == "lww" else p for p in sorted(PROFILES)],
+)
 def test_the_pair_scenario_is_exhausted_with_the_pinned_state_count(profile):
     search = SEARCHES["pair"]
     im = IterationModel.of(get_profile(profile), search.scenario)
@@ -89,6 +96,7 @@ def test_the_pair_scenario_is_exhausted_with_the_pinned_state_count(profile):
     assert res.states == pinned_states(profile)["pair"], res.states
 
 
+@pytest.mark.no_cover
 def test_the_step_memos_change_nothing_but_time(monkeypatch):
     """The searches compute each model step and each ghost-free monitor step once
     (StepMemo, Monitor._local): with both memos off the search is the same, step
@@ -110,6 +118,7 @@ def test_the_step_memos_change_nothing_but_time(monkeypatch):
     assert on[4] > 0 and off[4] == 0
 
 
+@pytest.mark.no_cover
 @pytest.mark.parametrize("profile, expiration", [("printed", "default"), ("authors", None)])
 def test_a_permanent_deadlock_is_a_lasso_that_replays_and_exports(
     tmp_path, capsys, profile, expiration
@@ -165,6 +174,7 @@ def _pair_search(profile):
     )  # fmt: skip
 
 
+@pytest.mark.no_cover
 def test_the_search_checks_its_abstraction_on_the_rule_it_runs():
     from mrtm.model import EXPIRY_RULES, Profile
     from mrtm.properties.examples import fixed_four, sound_copy

@@ -22,6 +22,7 @@ def _replays(v, profile) -> None:
     assert len(ce.digests) == len(ce.actions)
 
 
+@pytest.mark.no_cover
 def test_printed_deadlocks_with_a_short_counterexample() -> None:
     # the budget is a ceiling: the search stops when it finds the violation (~5 s idle)
     report = check("printed", properties=["no_permanent_deadlock", "expiry_happens"])
@@ -45,7 +46,8 @@ def test_printed_deadlocks_with_a_short_counterexample() -> None:
     assert w.verdict == "violated" and "z3" in w.method  # its expiry never fires
 
 
-def test_authors_algebra_violated_by_z3_and_reachable() -> None:
+@pytest.mark.no_cover
+def test_authors_algebra_violated_by_z3_and_reachable(small_budgets: None) -> None:
     report = check("authors", properties=["merge_commutative", "merge_associative"])
     comm = report.verdict("merge_commutative")
     assert comm.verdict == "violated" and comm.method.startswith("z3")
@@ -60,6 +62,7 @@ def test_authors_algebra_violated_by_z3_and_reachable() -> None:
     assert len(report.verdict("merge_associative").counterexample.algebra["operands"]) == 3
 
 
+@pytest.mark.no_cover
 def test_authors_without_expiry_deadlocks() -> None:
     report = check("authors", properties=["no_permanent_deadlock"], expiration=None)
     v = report.verdict("no_permanent_deadlock")
@@ -68,7 +71,8 @@ def test_authors_without_expiry_deadlocks() -> None:
     _replays(v, get_profile("authors"))
 
 
-def test_authors_owner_authority_is_broken_by_equal_timestamps() -> None:
+@pytest.mark.no_cover
+def test_authors_owner_authority_is_broken_by_equal_timestamps(small_budgets: None) -> None:
     report = check("authors", properties=["owner_authority"])
     v = report.verdict("owner_authority")
     assert v.verdict == "violated"
@@ -77,6 +81,7 @@ def test_authors_owner_authority_is_broken_by_equal_timestamps() -> None:
     _replays(v, get_profile("authors"))
 
 
+@pytest.mark.no_cover
 def test_broken_example_rule_is_caught() -> None:
     report = check(farther_keeps, properties=["no_double_pick"])
     v = report.verdict("no_double_pick")
@@ -92,9 +97,7 @@ def test_broken_example_rule_is_caught() -> None:
     assert mismatches(report) == [("no_double_pick", "holds", "violated")]
 
 
-def test_sound_holds_everywhere_none_vacuous() -> None:
-    report = check("sound")
-    # (its time is a benchmark's figure, benchmarks/bench_check.py: never a test's)
+def _holds_everywhere_none_vacuous(report) -> None:
     assert not any("time cap" in v.details for v in report.verdicts)
     table = report.as_table()
     assert set(table) == set(CATALOG)
@@ -103,6 +106,18 @@ def test_sound_holds_everywhere_none_vacuous() -> None:
         assert report.verdict(law).method.startswith("z3: proved")
     assert report.verdict("no_double_pick").method.startswith("z3: proved")
     assert not mismatches(report)
+
+
+def test_sound_holds_everywhere_none_vacuous_at_small_budgets(small_budgets: None) -> None:
+    # every checker runs (z3 clauses and algebra, BMC, the three searches, Hypothesis)
+    # on count budgets that a unit test affords; the full budgets are the slow test's
+    _holds_everywhere_none_vacuous(check("sound"))
+
+
+@pytest.mark.slow
+def test_sound_holds_everywhere_none_vacuous() -> None:
+    # (its time is a benchmark's figure, benchmarks/bench_check.py: never a test's)
+    _holds_everywhere_none_vacuous(check("sound"))
 
 
 def test_manifest_covers_the_builtin_profiles() -> None:

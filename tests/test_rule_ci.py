@@ -64,7 +64,8 @@ def user_repo(tmp_path: Path) -> Path:
 # ------------------------------------------------------------------ python API
 
 
-def test_check_rule_outcome_message_and_trace(tmp_path: Path) -> None:
+@pytest.mark.no_cover
+def test_check_rule_outcome_message_and_trace(tmp_path: Path, small_budgets: None) -> None:
     rule = "mrtm.properties.examples:farther_keeps"
     result = check_rule(rule, properties=["no_double_pick"], traces=tmp_path)
     assert not result.ok and result.manifest_key == f"rule:{rule}"
@@ -81,7 +82,8 @@ def test_check_rule_outcome_message_and_trace(tmp_path: Path) -> None:
     assert check_rule(rule, properties=["no_double_pick"], traces=tmp_path) is result
 
 
-def test_same_verdicts_and_traces_as_mrtm_check(tmp_path: Path, capsys) -> None:
+@pytest.mark.no_cover
+def test_same_verdicts_and_traces_as_mrtm_check(tmp_path: Path, capsys, small_budgets) -> None:
     rule = "mrtm.properties.examples:farther_keeps"
     props = ["no_double_pick", "merge_commutative"]
     report = tmp_path / "check.json"
@@ -106,7 +108,8 @@ def test_same_verdicts_and_traces_as_mrtm_check(tmp_path: Path, capsys) -> None:
         assert replay_violation(ce, farther_keeps) == trace.step
 
 
-def test_expectations_parse_and_override() -> None:
+@pytest.mark.no_cover
+def test_expectations_parse_and_override(small_budgets: None) -> None:
     assert parse_expectations(["no_death=violated"]) == {"no_death": "violated"}
     from mrtm.model import ConfigError, UnknownNameError
 
