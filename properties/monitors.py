@@ -239,7 +239,7 @@ class Monitor:
             bad.append("owner_authority")
         loc = _Local(
             tuple(fired),
-            min((rs.energy for rs in post.robots if rs.alive), default=float("inf")),
+            _min_energy(post),
             tuple(bad),
             any(a.task != b.task for a, b in zip(own_pre, own_post, strict=True)),
             tuple(r.task != TaskType.IDLE for r in own_post),
@@ -256,9 +256,7 @@ class Monitor:
     def _witness(self, s: State) -> None:
         for name in self._witness_names(s, _owns(s)):
             self.obs.witnesses[name] += 1
-        for rs in s.robots:
-            if rs.alive and rs.energy < self.obs.min_energy:
-                self.obs.min_energy = rs.energy
+        self.obs.min_energy = min(self.obs.min_energy, _min_energy(s))
 
     @staticmethod
     def _witness_names(s: State, own: Sequence[Receipt]) -> list[str]:
@@ -412,6 +410,11 @@ class Monitor:
                     bad.append("merge_associative")
                     break
         return bad
+
+
+def _min_energy(s: State) -> float:
+    """The least energy of an alive robot (infinite when none is alive)."""
+    return min((rs.energy for rs in s.robots if rs.alive), default=float("inf"))
 
 
 def _owns(s: State) -> tuple[Receipt, ...]:
