@@ -524,7 +524,9 @@ def _tokens(pair: tuple[str, str]) -> list[str]:
     return [flag, value]
 
 
-FUZZ_CASES = 1000
+#: Generated invocations: the default run's, and the slow run's (the fuzzer's full length).
+FUZZ_CASES = 300
+FUZZ_CASES_SLOW = 1000
 COUNT = {"in_process": 0}
 
 
@@ -542,15 +544,20 @@ def _tree_digest() -> str:
     return h.hexdigest()
 
 
+@pytest.mark.parametrize(
+    "cases", [FUZZ_CASES, pytest.param(FUZZ_CASES_SLOW, marks=pytest.mark.slow)]
+)
 def test_the_fuzzer_runs_every_subcommand_in_process(
-    fuzz_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+    fuzz_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    cases: int,
 ) -> None:
     monkeypatch.chdir(fuzz_dir)  # default outputs (traces-out/, ...) land here
     before = _tree_digest()
     seen: set[str] = set()
+    COUNT["in_process"] = 0
 
     @settings(
-        max_examples=FUZZ_CASES,
+        max_examples=cases,
         deadline=None,
         derandomize=True,
         database=None,
@@ -571,7 +578,7 @@ def test_the_fuzzer_runs_every_subcommand_in_process(
 
     one()
     assert _tree_digest() == before  # nothing of the checkout was written
-    assert COUNT["in_process"] >= FUZZ_CASES
+    assert COUNT["in_process"] >= cases
     assert seen == {"simulate", "reproduce", "check", "compare", "replay", "shrink", "trace"}
     print(f"CLI fuzz: {COUNT['in_process']} generated invocations in process, 0 tracebacks")
 

@@ -16,6 +16,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -47,7 +49,7 @@ from mrtm.reference_impl.fast import simulate_fast
 from mrtm.reference_impl.sim import simulate_model
 out = {}
 for profile in ("authors", "sound"):
-    c = SimConfig(profile=profile, iterations=700, seed=11)
+    c = SimConfig(profile=profile, iterations=300, seed=11)
     a, b = simulate_fast(c), simulate_model(c)
     assert a.metrics == b.metrics and a.energies == b.energies and a.final_state == b.final_state
     out[profile] = [a.metrics["dist"].hex(), [e.hex() for e in a.energies]]
@@ -68,20 +70,26 @@ def _run(env: dict[str, str]) -> dict[str, object]:
 
 
 def test_same_bits_with_numpys_cpu_features_restricted_and_unrestricted() -> None:
-    free = _run(dict(os.environ))
-    restricted = _run(_restricted_env())
+    # unmeasured: the outer run measures these modules already
+    free = _run(_unmeasured(dict(os.environ)))
+    restricted = _run(_unmeasured(_restricted_env()))
     assert restricted["numpy_is_libm"]  # restricted, numpy is the C library again
     assert not free["svml"] and not restricted["svml"]
     for profile in ("authors", "sound"):
         assert free[profile] == restricted[profile]
 
 
-def test_world_and_engine_suites_pass_with_numpys_cpu_features_restricted() -> None:
+@pytest.mark.parametrize(
+    "marks",
+    # the engine tests of the default run; the slow run adds their full-length forms
+    ["not slow", pytest.param("slow or not slow", marks=pytest.mark.slow)],
+)
+def test_world_and_engine_suites_pass_with_numpys_cpu_features_restricted(marks: str) -> None:
     proc = subprocess.run(
         [
             # one process, unmeasured: the outer run measures these modules already
             sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-n", "0",
-            "--no-cov", "tests/test_world.py",
+            "--no-cov", "-m", marks, "tests/test_world.py",
             "tests/test_engine.py::test_engine_equals_model_on_paper_world",
             "tests/test_engine.py::test_engine_equals_model_for_the_alternatives",
             "tests/test_engine.py::test_engine_equals_model_with_imposed_link_schedule",

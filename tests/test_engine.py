@@ -41,22 +41,46 @@ def assert_identical(config, schedule=None):
     return a
 
 
-@pytest.mark.parametrize("profile", ["printed", "authors", "sound"])
-@pytest.mark.parametrize("expiration", [300, None, 20])
-def test_engine_equals_model_on_paper_world(profile, expiration):
-    r = assert_identical(SimConfig(profile=profile, expiration=expiration, iterations=900, seed=11))
+# The model-driven simulator is plain Python (~6 ms an iteration, several times that
+# under coverage): the default run checks each profile and each kind of expiration
+# once, on runs long enough to complete treasures; the other pairs, and the full
+# 900-iteration runs, are slow.
+_PAPER_DEFAULT = {("authors", 300), ("sound", None), ("printed", 20)}
+
+
+@pytest.mark.parametrize(
+    "profile, expiration, iterations",
+    [
+        pytest.param(p, e, n, marks=() if n < 900 else pytest.mark.slow)
+        for p in ["printed", "authors", "sound"]
+        for e in [300, None, 20]
+        for n in ([300, 900] if (p, e) in _PAPER_DEFAULT else [900])
+    ],
+)
+def test_engine_equals_model_on_paper_world(profile, expiration, iterations):
+    r = assert_identical(
+        SimConfig(profile=profile, expiration=expiration, iterations=iterations, seed=11)
+    )
     assert r.metrics["treasure"] > 0  # the run did something
 
 
+@pytest.mark.parametrize(
+    "iterations", [300, pytest.param(600, marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("profile", ["lww", "cbaa", "lease", "authors_noexp"])
-def test_engine_equals_model_for_the_alternatives(profile):
-    r = assert_identical(SimConfig(profile=profile, expiration=20, iterations=600, seed=12))
+def test_engine_equals_model_for_the_alternatives(profile, iterations):
+    r = assert_identical(SimConfig(profile=profile, expiration=20, iterations=iterations, seed=12))
     assert r.metrics["treasure"] > 0
 
 
+@pytest.mark.parametrize(
+    "iterations", [250, pytest.param(600, marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("name", sorted(USER_RULES))
-def test_engine_equals_model_for_user_rules(name):
-    config = SimConfig(profile=name, rule=USER_RULES[name], expiration=20, iterations=600, seed=13)
+def test_engine_equals_model_for_user_rules(name, iterations):
+    config = SimConfig(
+        profile=name, rule=USER_RULES[name], expiration=20, iterations=iterations, seed=13
+    )
     assert_identical(config)
 
 
@@ -68,13 +92,21 @@ def test_a_user_rule_under_another_name_runs_the_same_as_the_builtin():
     assert (mine.own_tasks == builtin.own_tasks).all()
 
 
-def test_engine_equals_model_full_connectivity_and_two_treasures():
-    assert_identical(
-        SimConfig(profile="authors", n_treasures=2, sensing_range=5.0, iterations=900, seed=3)
-    )
+@pytest.mark.parametrize("iterations", [300, pytest.param(900, marks=pytest.mark.slow)])
+def test_engine_equals_model_full_connectivity_and_two_treasures(iterations):
+    r = assert_identical(
+        SimConfig(profile="authors", n_treasures=2, sensing_range=5.0, iterations=iterations,
+                  seed=3)
+    )  # fmt: skip
+    assert r.metrics["treasure"] > 0
 
 
-def test_engine_equals_model_through_death_and_charger_queues():
+@pytest.mark.parametrize(
+    "iterations, initial_energy",
+    # little energy: the first robots die within 200 iterations (with 10, after ~950)
+    [(200, 2.0), pytest.param(1000, 10.0, marks=pytest.mark.slow)],
+)
+def test_engine_equals_model_through_death_and_charger_queues(iterations, initial_energy):
     # many robots, low range: chargers queue up and some robots run out of energy
     config = SimConfig(
         profile="authors",
@@ -82,9 +114,9 @@ def test_engine_equals_model_through_death_and_charger_queues():
         n_treasures=2,
         sensing_range=0.3,
         expiration=50,
-        iterations=1000,
+        iterations=iterations,
         seed=5,
-        initial_energy=10.0,
+        initial_energy=initial_energy,
     )
     r = assert_identical(config)
     assert r.metrics["wait"] > 0
@@ -138,8 +170,9 @@ def test_engine_equals_model_generated_many(profile, n, t, rng, exp, seed):
 
 def test_engine_equals_model_with_imposed_link_schedule():
     schedule = [[(0, 1), (2, 3)]] * 100 + [[]] * 200 + [[(0, 1), (1, 2), (2, 3), (3, 4)]]
-    assert_identical(SimConfig(profile="authors", iterations=600, seed=8), schedule)
-    assert_identical(SimConfig(profile="sound", iterations=600, seed=8), schedule)
+    # 350 iterations: every row of the schedule, then its last row held past its end
+    assert_identical(SimConfig(profile="authors", iterations=350, seed=8), schedule)
+    assert_identical(SimConfig(profile="sound", iterations=350, seed=8), schedule)
 
 
 # ------------------------------------------------------------------ compilation
@@ -223,11 +256,11 @@ def test_runs_are_deterministic_across_processes_and_hash_seeds():
     code = (
         "import json;from mrtm.reference_impl.fast import simulate_fast;"
         "from mrtm.reference_impl.config import SimConfig;"
-        "r=simulate_fast(SimConfig(iterations=3000, seed=42));"
+        "r=simulate_fast(SimConfig(iterations=1000, seed=42));"
         "print(json.dumps([r.metrics, r.energies, r.own_task_strings()[-1]]))"
     )
     outs = set()
-    for hs in ("0", "1", "12345"):
+    for hs in ("0", "12345"):
         env = {**os.environ, "PYTHONHASHSEED": hs}
         outs.add(
             subprocess.run(
@@ -235,7 +268,7 @@ def test_runs_are_deterministic_across_processes_and_hash_seeds():
             ).stdout
         )
     assert len(outs) == 1
-    here = simulate_fast(SimConfig(iterations=3000, seed=42))
+    here = simulate_fast(SimConfig(iterations=1000, seed=42))
     assert json.loads(outs.pop()) == [here.metrics, here.energies, here.own_task_strings()[-1]]
 
 

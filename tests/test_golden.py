@@ -57,9 +57,12 @@ def test_fast_engine_follows_the_authors_run(golden):
         np.testing.assert_allclose(np.round(read, 6), poses, atol=1.5e-6, rtol=0)
 
 
-def test_model_driven_simulator_follows_the_first_2000_iterations(golden):
-    r = simulate_model(config(golden, 2000))
-    assert r.own_task_strings() == golden["own_tasks"][:2001]
+# the model-driven simulator is plain Python: the default run follows the first 700
+# iterations (27 changes of an own task), the slow ones 2000 and the whole run
+@pytest.mark.parametrize("iterations", [700, pytest.param(2000, marks=pytest.mark.slow)])
+def test_model_driven_simulator_follows_the_first_iterations(golden, iterations):
+    r = simulate_model(config(golden, iterations))
+    assert r.own_task_strings() == golden["own_tasks"][: iterations + 1]
 
 
 @pytest.mark.slow

@@ -49,9 +49,16 @@ def test_authors_owner_authority_found_and_shrunk() -> None:
     assert isinstance(v.trace[-1], Exchange)
 
 
-def test_sound_keeps_the_safety_properties_under_ci() -> None:
+@pytest.mark.parametrize(
+    "examples",
+    # the default run's 60 derandomized runs; the ci settings' 250 are slow
+    [60, pytest.param(None, id="ci", marks=pytest.mark.slow)],
+)
+def test_sound_keeps_the_safety_properties_under_ci(examples: int | None) -> None:
+    s = get_settings("ci") if examples is None else settings(get_settings("ci"),
+                                                             max_examples=examples)
     run_state_machine_as_test(state_machine(get_profile("sound"), _params(2), SAFETY),
-                              settings=get_settings("ci"))  # fmt: skip
+                              settings=s)  # fmt: skip
 
 
 @pytest.mark.slow

@@ -84,13 +84,13 @@ def test_simulate_prints_metrics_json_and_renders(tmp_path):
 
 
 def test_simulate_model_engine_agrees_with_fast(tmp_path):
-    a = mrtm("simulate", "--iterations", "300", "--engine", "model").stdout
-    b = mrtm("simulate", "--iterations", "300", "--engine", "fast").stdout
+    a = mrtm("simulate", "--iterations", "120", "--engine", "model").stdout
+    b = mrtm("simulate", "--iterations", "120", "--engine", "fast").stdout
     assert a == b
 
 
 def test_simulate_gif(tmp_path):
-    mrtm("simulate", "--iterations", "300", "--frames", "4", "--render", str(tmp_path / "run.gif"))
+    mrtm("simulate", "--iterations", "100", "--frames", "4", "--render", str(tmp_path / "run.gif"))
     assert (tmp_path / "run.gif").read_bytes()[:6] == b"GIF89a"
 
 

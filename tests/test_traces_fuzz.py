@@ -1,8 +1,8 @@
 """Malformed trace files: Hypothesis makes them, the loader rejects every one cleanly.
 
-Five families of bad files, each drawn ``max_examples`` times under the ``ci``
-settings profile (250, derandomized), so one run writes and loads at least
-5 x 250 = 1,250 bad files: wrong JSON kinds at any field, missing or unknown
+Five families of bad files, each drawn ``max_examples`` times: 80 in the default run,
+and under the ``ci`` settings profile (250, derandomized) in the slow one, so that
+run writes and loads at least 5 x 250 = 1,250 bad files: wrong JSON kinds at any field, missing or unknown
 keys, truncated or non-UTF-8 text, inconsistent contents (digests that do not
 match a replay, robot ids and place codes out of range, unknown action types,
 wrong versions, ...), and random JSON documents.  Every one must raise a
@@ -38,6 +38,15 @@ OPTIONAL = {"note", "threshold", "initial_digest", "low_energy", "high_energy",
 #: Paths that accept more than one JSON kind.
 MULTI = {("seed",): {"number", "str", "null"}, ("params", "expiration"): {"number", "null"},
          ("violation", "threshold"): {"number", "null"}}  # fmt: skip
+
+
+@pytest.fixture(
+    params=[pytest.param(settings(CI, max_examples=80), id="80"),
+            pytest.param(CI, id="ci", marks=pytest.mark.slow)],
+)  # fmt: skip
+def family(request: pytest.FixtureRequest) -> settings:
+    """The settings each family is drawn under (derandomized, like ``ci``)."""
+    return request.param  # type: ignore[no-any-return]
 
 
 @pytest.fixture(scope="module")
@@ -123,10 +132,12 @@ def _copy(doc: dict[str, Any]) -> dict[str, Any]:
 # --------------------------------------------------------------------- families
 
 
-def test_wrong_kind_at_any_field(bases: list[dict[str, Any]], tmp_path: Path) -> None:
+def test_wrong_kind_at_any_field(
+    bases: list[dict[str, Any]], tmp_path: Path, family: settings
+) -> None:
     files = Counter(tmp_path)
 
-    @settings(CI)
+    @settings(family)
     @given(data=st.data())
     def bad_kind(data: st.DataObject) -> None:
         doc = _copy(data.draw(st.sampled_from(bases)))
@@ -139,13 +150,15 @@ def test_wrong_kind_at_any_field(bases: list[dict[str, Any]], tmp_path: Path) ->
         assert_clean_rejection(files.file(json.dumps(doc)))
 
     bad_kind()
-    assert files.n >= CI.max_examples
+    assert files.n >= family.max_examples
 
 
-def test_missing_or_unknown_keys(bases: list[dict[str, Any]], tmp_path: Path) -> None:
+def test_missing_or_unknown_keys(
+    bases: list[dict[str, Any]], tmp_path: Path, family: settings
+) -> None:
     files = Counter(tmp_path)
 
-    @settings(CI)
+    @settings(family)
     @given(data=st.data())
     def bad_keys(data: st.DataObject) -> None:
         doc = _copy(data.draw(st.sampled_from(bases)))
@@ -161,13 +174,15 @@ def test_missing_or_unknown_keys(bases: list[dict[str, Any]], tmp_path: Path) ->
         assert_clean_rejection(files.file(json.dumps(doc)))
 
     bad_keys()
-    assert files.n >= CI.max_examples
+    assert files.n >= family.max_examples
 
 
-def test_truncated_or_not_text(bases: list[dict[str, Any]], tmp_path: Path) -> None:
+def test_truncated_or_not_text(
+    bases: list[dict[str, Any]], tmp_path: Path, family: settings
+) -> None:
     files = Counter(tmp_path)
 
-    @settings(CI)
+    @settings(family)
     @given(data=st.data())
     def bad_text(data: st.DataObject) -> None:
         text = json.dumps(data.draw(st.sampled_from(bases)), indent=1)
@@ -184,7 +199,7 @@ def test_truncated_or_not_text(bases: list[dict[str, Any]], tmp_path: Path) -> N
         assert err.field == "$"
 
     bad_text()
-    assert files.n >= CI.max_examples
+    assert files.n >= family.max_examples
 
 
 def _inconsistent(data: st.DataObject, doc: dict[str, Any]) -> str:
@@ -290,11 +305,13 @@ def _flip(data: st.DataObject, digest: str) -> str:
     return digest[:k] + new + digest[k + 1 :]
 
 
-def test_inconsistent_contents(bases: list[dict[str, Any]], tmp_path: Path) -> None:
+def test_inconsistent_contents(
+    bases: list[dict[str, Any]], tmp_path: Path, family: settings
+) -> None:
     files = Counter(tmp_path)
     fields: set[str] = set()
 
-    @settings(CI)
+    @settings(family)
     @given(data=st.data())
     def bad_contents(data: st.DataObject) -> None:
         doc = _copy(data.draw(st.sampled_from(bases)))
@@ -302,7 +319,7 @@ def test_inconsistent_contents(bases: list[dict[str, Any]], tmp_path: Path) -> N
         fields.add(err.field.split("[")[0].split(".")[1] if "." in err.field else err.field)
 
     bad_contents()
-    assert files.n >= CI.max_examples
+    assert files.n >= family.max_examples
     # the errors name many different places, not one catch-all
     assert {
         "format_version",
@@ -315,7 +332,7 @@ def test_inconsistent_contents(bases: list[dict[str, Any]], tmp_path: Path) -> N
     } <= fields, fields
 
 
-def test_random_json_documents(tmp_path: Path) -> None:
+def test_random_json_documents(tmp_path: Path, family: settings) -> None:
     files = Counter(tmp_path)
     leaves = (
         st.none()
@@ -332,13 +349,13 @@ def test_random_json_documents(tmp_path: Path) -> None:
         max_leaves=20,
     )  # fmt: skip
 
-    @settings(CI)
+    @settings(family)
     @given(doc=junk)
     def random_doc(doc: Any) -> None:
         assert_clean_rejection(files.file(json.dumps(doc)))
 
     random_doc()
-    assert files.n >= CI.max_examples
+    assert files.n >= family.max_examples
 
 
 # ------------------------------------------------------------- special inputs

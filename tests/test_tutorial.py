@@ -26,13 +26,55 @@ def test_five_chapters() -> None:
     assert [c.name[:2] for c in CHAPTERS] == ["01", "02", "03", "04", "05"]
 
 
-@pytest.mark.parametrize("chapter", CHAPTERS, ids=[c.stem for c in CHAPTERS])
+#: Chapter 5 checks a rule of its own with the full count budgets (~2 minutes under
+#: coverage): as a reader runs it, it is slow; the default run has it with small ones.
+CHECKING = "05-design-your-own-rule"
+
+
+@pytest.mark.parametrize(
+    "chapter",
+    [pytest.param(c, id=c.stem, marks=pytest.mark.slow if c.stem == CHECKING else ())
+     for c in CHAPTERS],
+)  # fmt: skip
 def test_chapter_code_runs_in_order(
     chapter: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     """A block whose first line is ``# file: NAME`` is saved as NAME (a reader saves it);
     the others run, in order, in one fresh namespace, in an empty folder that is on
     ``sys.path`` as a reader's working folder is."""
+    _run_chapter(chapter, tmp_path, monkeypatch)
+
+
+def test_the_checking_chapter_runs_in_order_with_small_budgets(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, small_budgets: None
+) -> None:
+    """Chapter 5 as above, its checks in this process with small count budgets (BMC to
+    3 / 2 steps, the bounded searches to 2 iterations, Hypothesis 40 schedules; the
+    pair is still exhausted): every verdict the chapter asserts is still reached.
+    Its ``pytest`` subprocess checks with the full budgets."""
+    import dataclasses
+    import importlib
+
+    from hypothesis import settings
+
+    from mrtm.properties import hyp
+
+    check_mod = importlib.import_module("mrtm.properties.check")
+    shallow = check_mod.scenarios  # small_budgets': to depth 3
+
+    def shallower(expiration="default"):  # type: ignore[no-untyped-def]
+        return [
+            s if s.max_depth is None else dataclasses.replace(s, max_depth=min(s.max_depth, 2))
+            for s in shallow(expiration)
+        ]
+
+    monkeypatch.setattr(check_mod, "scenarios", shallower)
+    monkeypatch.setitem(hyp.SETTINGS, "ci", settings(hyp.SETTINGS["ci"], max_examples=40))
+    (chapter,) = [c for c in CHAPTERS if c.stem == CHECKING]
+    _run_chapter(chapter, tmp_path, monkeypatch)
+
+
+def _run_chapter(chapter: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(tmp_path)
     monkeypatch.setenv("MPLBACKEND", "Agg")
     monkeypatch.syspath_prepend(str(tmp_path))
