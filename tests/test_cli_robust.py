@@ -604,6 +604,34 @@ def test_a_sample_in_subprocesses(argv: list[str]) -> None:
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
 
 
+@pytest.mark.parametrize(
+    "argv, code, needle",
+    [
+        (["simulate", "--iterations", "3", "--json", ""], 2, "an empty file name"),
+        (["simulate", "--iterations", "3", "--rule", "mrtm:__version__"], 2,
+         "a rule must be a mrtm.model.Profile or MergeRule"),
+        (["trace", "export", "--itf", TRACE, "-o", "-"], 0, '"format": "ITF"'),
+        (["replay", str(CORPUS / "printed-no_double_pick.json"), "--world", "sim",
+          "--iterations", "20", "--trace-out", "SMALL"], 2,
+         "not violated in the simulator; no run to save"),
+        # a budget that runs out in the first pass: not 1-minimal, said so, exit 0
+        (["shrink", str(CORPUS / "printed-no_permanent_deadlock-sim-run.json"), "--budget",
+          "0.05", "-o", "SMALL"], 0, "budget reached, not minimal"),
+    ],
+)  # fmt: skip
+def test_what_the_long_fuzz_reaches(
+    argv: list[str], code: int, needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Invocations the full-length fuzzer (slow) draws and the default run's may not."""
+    argv = [str(tmp_path / "small.json") if a == "SMALL" else a for a in argv]
+    got = main(argv)
+    cap = capsys.readouterr()
+    assert got == code, (argv, cap.err)
+    assert needle in (cap.err if code else cap.out) and "Traceback" not in cap.err
+    if code == 2:
+        assert cap.err.count("\n") == 1
+
+
 def test_odd_link_files_end_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     cases = {
         "latin1.json": "[[[0, 1]]] é".encode("latin-1"),

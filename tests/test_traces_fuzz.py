@@ -379,6 +379,47 @@ def test_special_inputs(content: bytes, needle: str, tmp_path: Path) -> None:
     assert needle in str(err)
 
 
+def _no_algebra(d: dict[str, Any]) -> None:
+    del d["violation"]["algebra"]
+
+
+def _other_law(d: dict[str, Any]) -> None:
+    d["violation"]["algebra"]["law"] = "merge_commutative"
+
+
+def _short_lhs(d: dict[str, Any]) -> None:
+    d["violation"]["algebra"]["lhs"].pop()
+
+
+def _no_such_place(d: dict[str, Any]) -> None:
+    d["initial"]["robots"][0]["schedule"][0]["location"] = 99
+
+
+@pytest.mark.parametrize(
+    "base, edit, field, needle",
+    [
+        ("printed-merge_idempotent.json", _no_algebra, "$.violation.algebra",
+         "missing: merge_idempotent needs its operands"),
+        ("printed-merge_idempotent.json", _other_law, "$.violation.algebra.law",
+         "'merge_commutative' but the property is 'merge_idempotent'"),
+        ("printed-merge_idempotent.json", _short_lhs, "$.violation.algebra.lhs",
+         "expected a schedule of 2 receipts"),
+        ("printed-no_permanent_deadlock.json", _no_such_place,
+         "$.initial.robots[0].schedule[0].location", "place 99 does not exist"),
+    ],
+)  # fmt: skip
+def test_inconsistencies_the_long_families_draw(
+    base: str, edit: Any, field: str, needle: str, tmp_path: Path
+) -> None:
+    """Bad files the families draw at ``ci``'s 250 examples (slow), made by hand."""
+    doc = json.loads((corpus_dir() / base).read_text())
+    edit(doc)
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(doc))
+    err = assert_clean_rejection(path)
+    assert err.field == field and needle in str(err), str(err)
+
+
 def test_folder_and_missing_file(tmp_path: Path) -> None:
     with pytest.raises(TraceError, match="is a folder"):
         load_trace(tmp_path)

@@ -46,12 +46,13 @@ def test_chapter_code_runs_in_order(
 
 
 def test_the_checking_chapter_runs_in_order_with_small_budgets(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, small_budgets: None
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Chapter 5 as above, its checks in this process with small count budgets (BMC to
-    3 / 2 steps, the bounded searches to 2 iterations, Hypothesis 40 schedules; the
-    pair is still exhausted): every verdict the chapter asserts is still reached.
-    Its ``pytest`` subprocess checks with the full budgets."""
+    """Chapter 5 as above, its checks in this process with small count budgets (the
+    bounded searches to 2 iterations, Hypothesis 40 schedules; the pair is still
+    exhausted, z3's BMC has its full depths and outlasts the searches): every verdict
+    the chapter asserts is still reached.  Its ``pytest`` subprocess checks with the
+    full budgets."""
     import dataclasses
     import importlib
 
@@ -60,7 +61,7 @@ def test_the_checking_chapter_runs_in_order_with_small_budgets(
     from mrtm.properties import hyp
 
     check_mod = importlib.import_module("mrtm.properties.check")
-    shallow = check_mod.scenarios  # small_budgets': to depth 3
+    shallow = check_mod.scenarios
 
     def shallower(expiration="default"):  # type: ignore[no-untyped-def]
         return [
