@@ -66,6 +66,20 @@ def test_mismatch_exits_1_with_the_broken_rule(
     assert v["verdict"] == "violated" and Path(v["trace"]).exists()
 
 
+def test_a_budget_spent_before_the_searches_leaves_unknown_and_says_why(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """The wall-clock cap stops the searches before their count budgets: the verdict is
+    unknown, never holds, and the report says which were cut."""
+    code, out, _ = run(capsys, "check", "--profile", "sound", "--properties", "no_double_pick",
+                       "--budget", "0.000001", "--json", "-")  # fmt: skip
+    assert code == 1  # expected holds
+    (v,) = json.loads(out[out.index("{") :])["verdicts"]
+    assert v["verdict"] == "unknown"
+    assert "stopped by the wall-clock cap before their count budgets: BFS pair" in v["details"]
+    assert "Hypothesis (ci, n=3): 0 schedules (budget ran out)" in v["details"]
+
+
 def test_sound_algebra_exit_0(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run(capsys, "check", "--properties", "merge_commutative", "--budget", "10")
     assert code == 0 and "holds" in out
