@@ -524,7 +524,9 @@ def _tokens(pair: tuple[str, str]) -> list[str]:
     return [flag, value]
 
 
-FUZZ_CASES = 1000
+#: Generated invocations: the default run's, and the slow run's (the fuzzer's full length).
+FUZZ_CASES = 300
+FUZZ_CASES_SLOW = 1000
 COUNT = {"in_process": 0}
 
 
@@ -542,15 +544,20 @@ def _tree_digest() -> str:
     return h.hexdigest()
 
 
+@pytest.mark.parametrize(
+    "cases", [FUZZ_CASES, pytest.param(FUZZ_CASES_SLOW, marks=pytest.mark.slow)]
+)
 def test_the_fuzzer_runs_every_subcommand_in_process(
-    fuzz_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+    fuzz_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    cases: int,
 ) -> None:
     monkeypatch.chdir(fuzz_dir)  # default outputs (traces-out/, ...) land here
     before = _tree_digest()
     seen: set[str] = set()
+    COUNT["in_process"] = 0
 
     @settings(
-        max_examples=FUZZ_CASES,
+        max_examples=cases,
         deadline=None,
         derandomize=True,
         database=None,
@@ -571,7 +578,7 @@ def test_the_fuzzer_runs_every_subcommand_in_process(
 
     one()
     assert _tree_digest() == before  # nothing of the checkout was written
-    assert COUNT["in_process"] >= FUZZ_CASES
+    assert COUNT["in_process"] >= cases
     assert seen == {"simulate", "reproduce", "check", "compare", "replay", "shrink", "trace"}
     print(f"CLI fuzz: {COUNT['in_process']} generated invocations in process, 0 tracebacks")
 
@@ -595,6 +602,34 @@ def test_a_sample_in_subprocesses(argv: list[str]) -> None:
     )
     assert p.returncode == 2, (argv, p.stderr)
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
+
+
+@pytest.mark.parametrize(
+    "argv, code, needle",
+    [
+        (["simulate", "--iterations", "3", "--json", ""], 2, "an empty file name"),
+        (["simulate", "--iterations", "3", "--rule", "mrtm:__version__"], 2,
+         "a rule must be a mrtm.model.Profile or MergeRule"),
+        (["trace", "export", "--itf", TRACE, "-o", "-"], 0, '"format": "ITF"'),
+        (["replay", str(CORPUS / "printed-no_double_pick.json"), "--world", "sim",
+          "--iterations", "20", "--trace-out", "SMALL"], 2,
+         "not violated in the simulator; no run to save"),
+        # a budget that runs out in the first pass: not 1-minimal, said so, exit 0
+        (["shrink", str(CORPUS / "printed-no_permanent_deadlock-sim-run.json"), "--budget",
+          "0.05", "-o", "SMALL"], 0, "budget reached, not minimal"),
+    ],
+)  # fmt: skip
+def test_what_the_long_fuzz_reaches(
+    argv: list[str], code: int, needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Invocations the full-length fuzzer (slow) draws and the default run's may not."""
+    argv = [str(tmp_path / "small.json") if a == "SMALL" else a for a in argv]
+    got = main(argv)
+    cap = capsys.readouterr()
+    assert got == code, (argv, cap.err)
+    assert needle in (cap.err if code else cap.out) and "Traceback" not in cap.err
+    if code == 2:
+        assert cap.err.count("\n") == 1
 
 
 def test_odd_link_files_end_in_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
