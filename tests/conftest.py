@@ -5,11 +5,19 @@ subprocesses included).  When the whole default suite ran and passed, this hook
 checks each package against its target and fails the run if one falls short; a
 run of a subset (file arguments, ``-k``, another ``-m``) only reports.  The figure
 is coverage.py's with ``branch = true``: covered lines and branches over all of them.
+
+Tests marked ``untraced`` run with the tracer paused, their subprocesses unmeasured (pytest-cov's pause; its own
+``no_cover`` marker fails under ``--no-cov``, pytest-cov 7.1): the long
+searches and model runs that exist for their verdicts, whose lines lighter tests
+cover.  Python's line tracer makes them 3-4x slower (a check's BFS under coverage:
+80 s instead of 33 s); the set of marked tests is fixed, so the figures are the same
+on every run.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import tempfile
 from collections import defaultdict
 from pathlib import Path
@@ -84,6 +92,24 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         session.config.stash[_KEY].append(f"coverage gate failed: {', '.join(short)}")
 
 
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_call(item: pytest.Item):  # type: ignore[no-untyped-def]
+    plugin = item.config.pluginmanager.getplugin("_cov")
+    controller = getattr(plugin, "cov_controller", None)
+    pause = controller is not None and item.get_closest_marker("untraced") is not None
+    # the test's subprocesses unmeasured too: coverage's subprocess patch reads this
+    env = os.environ.pop("COVERAGE_PROCESS_CONFIG", None) if pause else None
+    if pause:
+        controller.pause()
+    try:
+        yield
+    finally:
+        if pause:
+            controller.resume()
+        if env is not None:
+            os.environ["COVERAGE_PROCESS_CONFIG"] = env
+
+
 @pytest.hookimpl(trylast=True)
 def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:  # type: ignore[no-untyped-def]
     for line in config.stash.get(_KEY, []):
@@ -92,18 +118,17 @@ def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:  # ty
 
 
 @pytest.fixture
-def small_budgets(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Count budgets small enough for a unit test whose verdict does not need more:
-    BMC to 3 / 2 small steps, the depth-bounded searches to ``SMALL_DEPTH`` iterations
-    (the pair is still exhausted), Hypothesis's ``ci`` settings at 40 examples (still
-    derandomized).  Counts, so the test stays the same on every machine."""
+def small_searches(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Explicit searches small enough for a unit test whose verdict does not need more:
+    the depth-bounded searches to ``SMALL_DEPTH`` iterations (the pair is still
+    exhausted), Hypothesis's ``ci`` settings at 40 examples (still derandomized).
+    Counts, so the test stays the same on every machine."""
     import dataclasses
     import importlib
 
-    from mrtm.properties import hyp, z3bmc
+    from mrtm.properties import hyp
 
     check_mod = importlib.import_module("mrtm.properties.check")
-    monkeypatch.setattr(z3bmc, "CHECK_DEPTHS", {2: 3, 3: 2})
     monkeypatch.setitem(hyp.SETTINGS, "ci", hyp.settings(hyp.SETTINGS["ci"], max_examples=40))
     real = check_mod.scenarios
 
@@ -116,6 +141,14 @@ def small_budgets(monkeypatch: pytest.MonkeyPatch) -> None:
         ]
 
     monkeypatch.setattr(check_mod, "scenarios", shallow)
+
+
+@pytest.fixture
+def small_budgets(small_searches: None, monkeypatch: pytest.MonkeyPatch) -> None:
+    """``small_searches``, and z3's BMC to 3 / 2 small steps."""
+    from mrtm.properties import z3bmc
+
+    monkeypatch.setattr(z3bmc, "CHECK_DEPTHS", {2: 3, 3: 2})
 
 
 #: The depth of the bounded searches under ``small_budgets``.

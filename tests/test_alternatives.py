@@ -256,7 +256,7 @@ def test_manifest_has_every_alternative() -> None:
     assert broken("lease") == set()
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_pinned_verdicts_lww(small_budgets: None) -> None:
     # a violation stops the searches as soon as it is found: the budget is only a ceiling
     props = ["merge_commutative", "no_double_pick", "owner_authority"]
@@ -284,7 +284,6 @@ def test_pinned_verdicts_lww(small_budgets: None) -> None:
     assert overwritten, (s, post)
 
 
-@pytest.mark.no_cover
 def test_pinned_verdicts_cbaa_and_lease_algebra() -> None:
     cbaa = check("cbaa", properties=list(ALGEBRA))
     assert not mismatches(cbaa)
@@ -299,7 +298,7 @@ def test_pinned_verdicts_cbaa_and_lease_algebra() -> None:
     )  # fmt: skip
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_pinned_verdicts_authors_noexp() -> None:
     report = check(
         "authors_noexp", properties=["no_permanent_deadlock", "expiry_happens"],
@@ -320,7 +319,7 @@ def test_full_check_of_each_alternative_matches_the_manifest(key: str) -> None:
 # ------------------------------------------------------------------ simulator
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 @pytest.mark.parametrize("name", NAMES)
 def test_each_alternative_runs_in_the_engine_as_in_the_model_simulator(name: str) -> None:
     config = SimConfig(profile=name, iterations=150, seed=7)

@@ -107,7 +107,6 @@ def test_printed_double_pick_is_four_steps_and_replays() -> None:
         assert ri.task == rj.task == TaskType.GO_TO_PICK and ri.prev_location == rj.prev_location
 
 
-@pytest.mark.no_cover
 def test_sound_holds_to_the_depth_and_is_not_vacuous() -> None:
     for n, depth in ((2, 7), (3, 4)):
         res = bmc(get_profile("sound"), n, depth)
@@ -120,7 +119,6 @@ def test_sound_holds_to_the_depth_and_is_not_vacuous() -> None:
     assert bmc(get_profile("sound"), 2, 5).witnesses["treasure_completed"] == 5
 
 
-@pytest.mark.no_cover
 def test_authors_violations_found_by_bmc_replay() -> None:
     """owner_authority with 2 robots; no_stale_resurrection needs a third robot."""
     authors = get_profile("authors")
@@ -176,7 +174,6 @@ def test_bmc_job_in_process_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
     assert any("no_double_pick" in r.found for r in out)
 
 
-@pytest.mark.no_cover
 def test_check_uses_the_bmc_trace_and_it_round_trips(tmp_path) -> None:
     from mrtm.traces.format import load_trace, write_trace
 
@@ -200,7 +197,6 @@ def test_check_uses_the_bmc_trace_and_it_round_trips(tmp_path) -> None:
     }
 
 
-@pytest.mark.no_cover
 def test_check_reports_the_bmc_depths_of_a_holds_verdict(small_budgets: None) -> None:
     from mrtm.properties import z3bmc
 

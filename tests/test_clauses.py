@@ -424,7 +424,7 @@ BROKEN: dict[str, tuple[Profile, Any, Callable[[ClauseResult], bool]]] = {
 # ---------------------------------------------------------------------- tests
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_every_clause_is_proved_for_sound() -> None:
     results = clause_results("sound")
     assert set(results) == set(CLAUSES)
@@ -482,7 +482,7 @@ def test_vacuous_proofs_where_the_expiry_never_fires() -> None:
     assert off["expiry_fires"].replay.params.expiration is None
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_known_violations_of_the_paper_profiles() -> None:
     authors = clause_results("authors", ["expired_copy_kept", "loser_yields_itself"])
     r = authors["expired_copy_kept"]
@@ -602,7 +602,7 @@ ALL_KEYS = sorted(
 )
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 @pytest.mark.parametrize("key", FAST_KEYS)
 def test_clause_results_match_the_manifest(key: str) -> None:
     name, _, rest = key.partition(":")

@@ -113,6 +113,7 @@ def test_the_emitter_reads_every_input_before_it_writes() -> None:
     assert a.tolist() == [-2.0, 1.5]
 
 
+@pytest.mark.untraced
 def test_every_registered_rule_traces_under_the_strict_tracer() -> None:
     from mrtm.model.rules import PROFILES
     from mrtm.reference_impl import kernels

@@ -41,7 +41,7 @@ def _outcome(report):
     )
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_verdicts_and_state_counts_do_not_move_with_load(small_budgets):
     props = ["no_double_pick", "no_permanent_deadlock", "owner_authority", "pick_conflict"]
     alone = _outcome(check("printed", properties=props))

@@ -48,6 +48,7 @@ def assert_identical(config, schedule=None):
 _PAPER_DEFAULT = {("authors", 300), ("sound", None), ("printed", 20)}
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "profile, expiration, iterations",
     [
@@ -64,6 +65,7 @@ def test_engine_equals_model_on_paper_world(profile, expiration, iterations):
     assert r.metrics["treasure"] > 0  # the run did something
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "iterations", [300, pytest.param(600, marks=pytest.mark.slow)]
 )
@@ -73,6 +75,7 @@ def test_engine_equals_model_for_the_alternatives(profile, iterations):
     assert r.metrics["treasure"] > 0
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "iterations", [250, pytest.param(600, marks=pytest.mark.slow)]
 )
@@ -92,6 +95,7 @@ def test_a_user_rule_under_another_name_runs_the_same_as_the_builtin():
     assert (mine.own_tasks == builtin.own_tasks).all()
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize("iterations", [300, pytest.param(900, marks=pytest.mark.slow)])
 def test_engine_equals_model_full_connectivity_and_two_treasures(iterations):
     r = assert_identical(
@@ -101,6 +105,7 @@ def test_engine_equals_model_full_connectivity_and_two_treasures(iterations):
     assert r.metrics["treasure"] > 0
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "iterations, initial_energy",
     # little energy: the first robots die within 200 iterations (with 10, after ~950)
@@ -153,6 +158,7 @@ _CONFIGS = dict(
 # Derandomized: each new (profile, robots, treasures) compiles its kernels (~3 s cold),
 # so the same four draws every run keep the default suite's time bounded; the slow
 # suite draws thirty, at random.
+@pytest.mark.untraced
 @settings(
     max_examples=4, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )

@@ -22,6 +22,7 @@ from mrtm.properties.iteration import IterationModel
 from mrtm.properties.monitors import Monitor
 
 SEARCHES = {x.scenario.name: x for x in scenarios()}
+untraced = pytest.mark.untraced
 
 
 def _iterate(im, mon, s, g, env):
@@ -50,7 +51,7 @@ def _reachable(im, mon, depth):
     return seen
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 @pytest.mark.parametrize("profile", sorted(PROFILES))
 @pytest.mark.parametrize(
     "name, depth",
@@ -81,11 +82,14 @@ def test_the_time_abstraction_is_exact_on_every_reachable_state(profile, name, d
     assert compared > 100
 
 
-@pytest.mark.no_cover
 @pytest.mark.parametrize(
     "profile",
     # lww's pair space is the largest (11 s alone, 30 s under coverage): the slow run's
-    [pytest.param(p, marks=pytest.mark.slow) if p == "lww" else p for p in sorted(PROFILES)],
+    # (sound's run is traced: the others are the same code, with coverage paused)
+    [
+        pytest.param(p, marks=pytest.mark.slow if p == "lww" else () if p == "sound" else untraced)
+        for p in sorted(PROFILES)
+    ],
 )
 def test_the_pair_scenario_is_exhausted_with_the_pinned_state_count(profile):
     search = SEARCHES["pair"]
@@ -96,7 +100,7 @@ def test_the_pair_scenario_is_exhausted_with_the_pinned_state_count(profile):
     assert res.states == pinned_states(profile)["pair"], res.states
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_the_step_memos_change_nothing_but_time(monkeypatch):
     """The searches compute each model step and each ghost-free monitor step once
     (StepMemo, Monitor._local): with both memos off the search is the same, step
@@ -118,7 +122,6 @@ def test_the_step_memos_change_nothing_but_time(monkeypatch):
     assert on[4] > 0 and off[4] == 0
 
 
-@pytest.mark.no_cover
 @pytest.mark.parametrize("profile, expiration", [("printed", "default"), ("authors", None)])
 def test_a_permanent_deadlock_is_a_lasso_that_replays_and_exports(
     tmp_path, capsys, profile, expiration
@@ -174,7 +177,6 @@ def _pair_search(profile):
     )  # fmt: skip
 
 
-@pytest.mark.no_cover
 def test_the_search_checks_its_abstraction_on_the_rule_it_runs():
     from mrtm.model import EXPIRY_RULES, Profile
     from mrtm.properties.examples import fixed_four, sound_copy

@@ -59,6 +59,7 @@ def test_fast_engine_follows_the_authors_run(golden):
 
 # the model-driven simulator is plain Python: the default run follows the first 700
 # iterations (27 changes of an own task), the slow ones 2000 and the whole run
+@pytest.mark.untraced
 @pytest.mark.parametrize("iterations", [700, pytest.param(2000, marks=pytest.mark.slow)])
 def test_model_driven_simulator_follows_the_first_iterations(golden, iterations):
     r = simulate_model(config(golden, iterations))

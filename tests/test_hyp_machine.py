@@ -49,6 +49,7 @@ def test_authors_owner_authority_found_and_shrunk() -> None:
     assert isinstance(v.trace[-1], Exchange)
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "examples",
     # the default run's 60 derandomized runs; the ci settings' 250 are slow

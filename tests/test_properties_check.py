@@ -22,7 +22,7 @@ def _replays(v, profile) -> None:
     assert len(ce.digests) == len(ce.actions)
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_printed_deadlocks_with_a_short_counterexample() -> None:
     # the budget is a ceiling: the search stops when it finds the violation (~5 s idle)
     report = check("printed", properties=["no_permanent_deadlock", "expiry_happens"])
@@ -46,7 +46,7 @@ def test_printed_deadlocks_with_a_short_counterexample() -> None:
     assert w.verdict == "violated" and "z3" in w.method  # its expiry never fires
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_authors_algebra_violated_by_z3_and_reachable(small_budgets: None) -> None:
     report = check("authors", properties=["merge_commutative", "merge_associative"])
     comm = report.verdict("merge_commutative")
@@ -62,7 +62,7 @@ def test_authors_algebra_violated_by_z3_and_reachable(small_budgets: None) -> No
     assert len(report.verdict("merge_associative").counterexample.algebra["operands"]) == 3
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_authors_without_expiry_deadlocks() -> None:
     report = check("authors", properties=["no_permanent_deadlock"], expiration=None)
     v = report.verdict("no_permanent_deadlock")
@@ -71,7 +71,7 @@ def test_authors_without_expiry_deadlocks() -> None:
     _replays(v, get_profile("authors"))
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_authors_owner_authority_is_broken_by_equal_timestamps(small_budgets: None) -> None:
     report = check("authors", properties=["owner_authority"])
     v = report.verdict("owner_authority")
@@ -81,7 +81,7 @@ def test_authors_owner_authority_is_broken_by_equal_timestamps(small_budgets: No
     _replays(v, get_profile("authors"))
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_broken_example_rule_is_caught() -> None:
     report = check(farther_keeps, properties=["no_double_pick"])
     v = report.verdict("no_double_pick")

@@ -83,6 +83,7 @@ def test_simulate_prints_metrics_json_and_renders(tmp_path):
     assert (tmp_path / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+@pytest.mark.untraced
 def test_simulate_model_engine_agrees_with_fast(tmp_path):
     a = mrtm("simulate", "--iterations", "120", "--engine", "model").stdout
     b = mrtm("simulate", "--iterations", "120", "--engine", "fast").stdout

@@ -64,7 +64,7 @@ def user_repo(tmp_path: Path) -> Path:
 # ------------------------------------------------------------------ python API
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_check_rule_outcome_message_and_trace(tmp_path: Path, small_budgets: None) -> None:
     rule = "mrtm.properties.examples:farther_keeps"
     result = check_rule(rule, properties=["no_double_pick"], traces=tmp_path)
@@ -82,7 +82,7 @@ def test_check_rule_outcome_message_and_trace(tmp_path: Path, small_budgets: Non
     assert check_rule(rule, properties=["no_double_pick"], traces=tmp_path) is result
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_same_verdicts_and_traces_as_mrtm_check(tmp_path: Path, capsys, small_budgets) -> None:
     rule = "mrtm.properties.examples:farther_keeps"
     props = ["no_double_pick", "merge_commutative"]
@@ -108,7 +108,6 @@ def test_same_verdicts_and_traces_as_mrtm_check(tmp_path: Path, capsys, small_bu
         assert replay_violation(ce, farther_keeps) == trace.step
 
 
-@pytest.mark.no_cover
 def test_expectations_parse_and_override(small_budgets: None) -> None:
     assert parse_expectations(["no_death=violated"]) == {"no_death": "violated"}
     from mrtm.model import ConfigError, UnknownNameError
@@ -323,6 +322,7 @@ def _run_steps(steps: list[dict[str, Any]], env: dict[str, str], cwd: Path) -> b
     return not failed
 
 
+@pytest.mark.slow  # a venv and a pip install (25 s); its parser: the test above
 def test_the_ci_workflow_runs_locally(tmp_path: Path) -> None:
     """The workflow of docs/ci.md, its run: steps executed here.
 

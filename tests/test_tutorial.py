@@ -31,6 +31,7 @@ def test_five_chapters() -> None:
 CHECKING = "05-design-your-own-rule"
 
 
+@pytest.mark.untraced  # the chapters call the API the other tests cover
 @pytest.mark.parametrize(
     "chapter",
     [pytest.param(c, id=c.stem, marks=pytest.mark.slow if c.stem == CHECKING else ())
@@ -45,32 +46,15 @@ def test_chapter_code_runs_in_order(
     _run_chapter(chapter, tmp_path, monkeypatch)
 
 
+@pytest.mark.untraced
 def test_the_checking_chapter_runs_in_order_with_small_budgets(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, small_searches: None
 ) -> None:
     """Chapter 5 as above, its checks in this process with small count budgets (the
     bounded searches to 2 iterations, Hypothesis 40 schedules; the pair is still
     exhausted, z3's BMC has its full depths and outlasts the searches): every verdict
     the chapter asserts is still reached.  Its ``pytest`` subprocess checks with the
     full budgets."""
-    import dataclasses
-    import importlib
-
-    from hypothesis import settings
-
-    from mrtm.properties import hyp
-
-    check_mod = importlib.import_module("mrtm.properties.check")
-    shallow = check_mod.scenarios
-
-    def shallower(expiration="default"):  # type: ignore[no-untyped-def]
-        return [
-            s if s.max_depth is None else dataclasses.replace(s, max_depth=min(s.max_depth, 2))
-            for s in shallow(expiration)
-        ]
-
-    monkeypatch.setattr(check_mod, "scenarios", shallower)
-    monkeypatch.setitem(hyp.SETTINGS, "ci", settings(hyp.SETTINGS["ci"], max_examples=40))
     (chapter,) = [c for c in CHAPTERS if c.stem == CHECKING]
     _run_chapter(chapter, tmp_path, monkeypatch)
 

@@ -49,7 +49,7 @@ def test_decoding_values() -> None:
         decode_value(m, z3.StringVal("s"))
 
 
-@pytest.mark.no_cover
+@pytest.mark.untraced
 def test_an_unreachable_algebra_violation_is_reported_with_its_z3_witness(
     small_budgets: None,
 ) -> None:
