@@ -524,9 +524,8 @@ def _tokens(pair: tuple[str, str]) -> list[str]:
     return [flag, value]
 
 
-#: Generated invocations: the default run's, and the slow run's (the fuzzer's full length).
-FUZZ_CASES = 300
-FUZZ_CASES_SLOW = 1000
+#: Generated invocations per run, the default one included (issue 12: >= 1,000 per CI run).
+FUZZ_CASES = 1000
 COUNT = {"in_process": 0}
 
 
@@ -544,9 +543,7 @@ def _tree_digest() -> str:
     return h.hexdigest()
 
 
-@pytest.mark.parametrize(
-    "cases", [FUZZ_CASES, pytest.param(FUZZ_CASES_SLOW, marks=pytest.mark.slow)]
-)
+@pytest.mark.parametrize("cases", [FUZZ_CASES])
 def test_the_fuzzer_runs_every_subcommand_in_process(
     fuzz_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
     cases: int,
@@ -619,10 +616,10 @@ def test_a_sample_in_subprocesses(argv: list[str]) -> None:
           "0.05", "-o", "SMALL"], 0, "budget reached, not minimal"),
     ],
 )  # fmt: skip
-def test_what_the_long_fuzz_reaches(
+def test_invocations_the_fuzzer_may_not_draw(
     argv: list[str], code: int, needle: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """Invocations the full-length fuzzer (slow) draws and the default run's may not."""
+    """Invocations a fuzzer run may not draw (it draws 1,000 of many more), pinned."""
     argv = [str(tmp_path / "small.json") if a == "SMALL" else a for a in argv]
     got = main(argv)
     cap = capsys.readouterr()

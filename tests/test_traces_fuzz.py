@@ -1,8 +1,8 @@
 """Malformed trace files: Hypothesis makes them, the loader rejects every one cleanly.
 
-Five families of bad files, each drawn ``max_examples`` times: 80 in the default run,
-and under the ``ci`` settings profile (250, derandomized) in the slow one, so that
-run writes and loads at least 5 x 250 = 1,250 bad files: wrong JSON kinds at any field, missing or unknown
+Five families of bad files, each drawn ``max_examples`` times under the ``ci``
+settings profile (250, derandomized), so one run writes and loads at least
+5 x 250 = 1,250 bad files: wrong JSON kinds at any field, missing or unknown
 keys, truncated or non-UTF-8 text, inconsistent contents (digests that do not
 match a replay, robot ids and place codes out of range, unknown action types,
 wrong versions, ...), and random JSON documents.  Every one must raise a
@@ -40,12 +40,10 @@ MULTI = {("seed",): {"number", "str", "null"}, ("params", "expiration"): {"numbe
          ("violation", "threshold"): {"number", "null"}}  # fmt: skip
 
 
-@pytest.fixture(
-    params=[pytest.param(settings(CI, max_examples=80), id="80"),
-            pytest.param(CI, id="ci", marks=pytest.mark.slow)],
-)  # fmt: skip
+@pytest.fixture(params=[pytest.param(CI, id="ci")])
 def family(request: pytest.FixtureRequest) -> settings:
-    """The settings each family is drawn under (derandomized, like ``ci``)."""
+    """The settings each family is drawn under: ``ci``'s 250 derandomized examples in
+    every run, the default one included (issue 5: >= 1,000 bad files per run)."""
     return request.param  # type: ignore[no-any-return]
 
 
@@ -408,10 +406,10 @@ def _no_such_place(d: dict[str, Any]) -> None:
          "$.initial.robots[0].schedule[0].location", "place 99 does not exist"),
     ],
 )  # fmt: skip
-def test_inconsistencies_the_long_families_draw(
+def test_inconsistencies_the_families_may_not_draw(
     base: str, edit: Any, field: str, needle: str, tmp_path: Path
 ) -> None:
-    """Bad files the families draw at ``ci``'s 250 examples (slow), made by hand."""
+    """Bad files a run of the families may not draw (250 each of many more), made by hand."""
     doc = json.loads((corpus_dir() / base).read_text())
     edit(doc)
     path = tmp_path / "bad.json"
