@@ -607,7 +607,9 @@ def test_a_sample_in_subprocesses(argv: list[str]) -> None:
         (["simulate", "--iterations", "3", "--json", ""], 2, "an empty file name"),
         (["simulate", "--iterations", "3", "--rule", "mrtm:__version__"], 2,
          "a rule must be a mrtm.model.Profile or MergeRule"),
-        (["trace", "export", "--itf", TRACE, "-o", "-"], 0, '"format": "ITF"'),
+        # the corpus file itself (read only: the output is stdout), not the fuzzer's
+        # copy, which a fuzzed invocation may have overwritten as an output
+        (["trace", "export", "--itf", str(_CORPUS_TRACE), "-o", "-"], 0, '"format": "ITF"'),
         (["replay", str(CORPUS / "printed-no_double_pick.json"), "--world", "sim",
           "--iterations", "20", "--trace-out", "SMALL"], 2,
          "not violated in the simulator; no run to save"),
