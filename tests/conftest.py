@@ -6,10 +6,10 @@ checks each package against its target and fails the run if one falls short; a
 run of a subset (file arguments, ``-k``, another ``-m``) only reports.  The figure
 is coverage.py's with ``branch = true``: covered lines and branches over all of them.
 
-Tests marked ``untraced`` run with the tracer paused, their subprocesses unmeasured (pytest-cov's pause; its own
-``no_cover`` marker fails under ``--no-cov``, pytest-cov 7.1): the long
-searches and model runs that exist for their verdicts, whose lines lighter tests
-cover.  Python's line tracer makes them 3-4x slower (a check's BFS under coverage:
+Tests marked ``untraced`` run with the tracer paused and their subprocesses
+unmeasured (pytest-cov's pause; its own ``no_cover`` marker fails under
+``--no-cov``, pytest-cov 7.1): the long searches and model runs that exist for
+their verdicts, whose lines lighter tests cover.  Python's line tracer makes them 3-4x slower (a check's BFS under coverage:
 80 s instead of 33 s); the set of marked tests is fixed, so the figures are the same
 on every run.
 """
@@ -97,8 +97,8 @@ def pytest_runtest_call(item: pytest.Item):  # type: ignore[no-untyped-def]
     plugin = item.config.pluginmanager.getplugin("_cov")
     controller = getattr(plugin, "cov_controller", None)
     pause = controller is not None and item.get_closest_marker("untraced") is not None
-    # the test's subprocesses unmeasured too: coverage's subprocess patch reads this
-    env = os.environ.pop("COVERAGE_PROCESS_CONFIG", None) if pause else None
+    # the test's subprocesses unmeasured too: coverage's subprocess patch reads these
+    saved = {k: os.environ.pop(k) for k in _COVERAGE_ENV if pause and k in os.environ}
     if pause:
         controller.pause()
     try:
@@ -106,8 +106,11 @@ def pytest_runtest_call(item: pytest.Item):  # type: ignore[no-untyped-def]
     finally:
         if pause:
             controller.resume()
-        if env is not None:
-            os.environ["COVERAGE_PROCESS_CONFIG"] = env
+        os.environ.update(saved)
+
+
+#: What coverage's subprocess patch hands a child process.
+_COVERAGE_ENV = ("COVERAGE_PROCESS_CONFIG", "COVERAGE_CORE")
 
 
 @pytest.hookimpl(trylast=True)
@@ -151,5 +154,5 @@ def small_budgets(small_searches: None, monkeypatch: pytest.MonkeyPatch) -> None
     monkeypatch.setattr(z3bmc, "CHECK_DEPTHS", {2: 3, 3: 2})
 
 
-#: The depth of the bounded searches under ``small_budgets``.
+#: The depth of the bounded searches under ``small_searches``.
 SMALL_DEPTH = 2

@@ -17,6 +17,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import _COVERAGE_ENV
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -39,7 +40,7 @@ def _restricted_env() -> dict[str, str]:
 
 
 def _unmeasured(env: dict[str, str]) -> dict[str, str]:
-    return {k: v for k, v in env.items() if k not in ("COVERAGE_PROCESS_CONFIG", "COVERAGE_CORE")}
+    return {k: v for k, v in env.items() if k not in _COVERAGE_ENV}
 
 
 RUN = """
