@@ -281,19 +281,69 @@ def _execute(
 
 def fork_map(fn: Callable[[Any], Any], tasks: Iterable[Any], jobs: int) -> Iterator[Any]:
     """``fn`` over ``tasks`` in ``jobs`` forked workers (which share the compiled
-    kernels), results in the order they finish.
+    kernels), results in the order they finish; a worker's exception is raised here.
 
-    Ctrl-C, or the consumer leaving early, stops the workers at once: a pool that
-    is only closed lets them work through the whole queue first (minutes of trials).
+    Ctrl-C, or the consumer leaving early, stops the workers at once (they are
+    killed; nothing they had not sent back is kept).  No ``multiprocessing.Pool``:
+    its ``terminate`` joins a feeder thread that can be blocked forever on a full
+    pipe once the workers are gone, and a Ctrl-C then hung the command after it had
+    said it stopped.  Here the workers take task numbers from a shared counter (the
+    tasks themselves reach them through the fork, never pickled) and send results
+    through one pipe; the parent only reads it.
     """
+    todo = list(tasks)
+    if not todo:
+        return
     ctx = multiprocessing.get_context("fork")
-    pool = ctx.Pool(jobs, initializer=_quiet_worker)
+    counter = ctx.Value("q", 0)  # the next task number (its own lock)
+    reader, writer = ctx.Pipe(duplex=False)
+    lock = ctx.Lock()  # one result at a time on the pipe
+    workers = [
+        ctx.Process(target=_fork_worker, args=(fn, todo, counter, writer, lock), daemon=True)
+        for _ in range(max(1, min(jobs, len(todo))))
+    ]
     try:
-        yield from pool.imap_unordered(fn, tasks, chunksize=1)
-        pool.close()
+        for w in workers:
+            w.start()
+        for _ in range(len(todo)):
+            while not reader.poll(0.5):
+                dead = [w.exitcode for w in workers if w.exitcode not in (None, 0)]
+                if dead:
+                    raise RuntimeError(f"a worker process died (exit code {dead[0]})")
+            ok, value = reader.recv()
+            if not ok:
+                raise value
+            yield value
     finally:
-        pool.terminate()
-        pool.join()
+        for w in workers:
+            if w.pid is not None:
+                w.kill()
+        for w in workers:
+            if w.pid is not None:
+                w.join()
+        reader.close()
+        writer.close()
+
+
+def _fork_worker(  # type: ignore[no-untyped-def]
+    fn: Callable[[Any], Any], todo: list[Any], counter, writer, lock
+) -> None:
+    _quiet_worker()
+    while True:
+        with counter.get_lock():
+            k = counter.value
+            counter.value = k + 1
+        if k >= len(todo):
+            return
+        try:
+            out: tuple[bool, Any] = (True, fn(todo[k]))
+        except Exception as exc:  # noqa: BLE001 (raised again in the parent)
+            out = (False, exc)
+        with lock:
+            try:
+                writer.send(out)  # pickled first: a failure writes nothing
+            except Exception as exc:  # noqa: BLE001 (a result that does not pickle)
+                writer.send((False, RuntimeError(f"{type(exc).__name__}: {exc}")))
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ import tempfile
 from collections import defaultdict
 from pathlib import Path
 
+import coverage
 import pytest
 
 #: Combined line+branch coverage each package must reach (issue 12).
@@ -84,7 +85,9 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
             mark = f"  below the target of {target:.0f}%"
             short.append(pkg)
         lines.append(f"  {pkg + '/':<16} {pct:5.1f}%  ({covered}/{total}){mark}")
-    why = "" if gate else " (a subset ran: not gated)" if not whole else " (tests failed: not gated)"
+    why = (
+        "" if gate else " (a subset ran: not gated)" if not whole else " (tests failed: not gated)"
+    )
     head = "branch coverage per package" + why
     session.config.stash[_KEY] = [head, *lines]
     if gate and short:
@@ -99,12 +102,21 @@ def pytest_runtest_call(item: pytest.Item):  # type: ignore[no-untyped-def]
     pause = controller is not None and item.get_closest_marker("untraced") is not None
     # the test's subprocesses unmeasured too: coverage's subprocess patch reads these
     saved = {k: os.environ.pop(k) for k in _COVERAGE_ENV if pause and k in os.environ}
+    outer: list[coverage.Coverage] = []
     if pause:
         controller.pause()
+        # An xdist worker is itself a subprocess: coverage's subprocess patch started
+        # Coverage objects in it before pytest-cov's, and stopping pytest-cov's resumes
+        # them (coverage stacks its collectors).  Paused too, or "untraced" traces.
+        while (cur := coverage.Coverage.current()) is not None:
+            cur.stop()
+            outer.append(cur)
     try:
         yield
     finally:
         if pause:
+            for cur in reversed(outer):
+                cur.start()
             controller.resume()
         os.environ.update(saved)
 
@@ -117,7 +129,6 @@ _COVERAGE_ENV = ("COVERAGE_PROCESS_CONFIG", "COVERAGE_CORE")
 def pytest_terminal_summary(terminalreporter, exitstatus, config) -> None:  # type: ignore[no-untyped-def]
     for line in config.stash.get(_KEY, []):
         terminalreporter.write_line(line)
-
 
 
 @pytest.fixture

@@ -126,5 +126,6 @@ def test_exported_algebra_trace_carries_its_law_and_says_state_0() -> None:
     assert itf_problems(itf) == []
     assert len(itf["states"]) == 1 and "violation" not in itf["states"][0]["#meta"]
     assert itf["#meta"]["description"].endswith("; state 0 violates")
-    assert itf["#meta"]["mrtm"]["algebra"] == {"law": "merge_idempotent",
-                                               "now": trace.algebra["now"]}  # fmt: skip
+    # the whole header rides in #meta (plain JSON): the law, its clock and its operands
+    assert itf["#meta"]["mrtm"]["violation"]["algebra"] == trace.algebra
+    assert trace.algebra["law"] == "merge_idempotent"

@@ -394,6 +394,17 @@ def _register_trace(subparsers: Any) -> None:
                         help="default: TRACE with .itf.json")  # fmt: skip
     export.add_argument("--rule", metavar="MODULE:ATTR")
     export.set_defaults(func=run_export)
+    imp = sub.add_parser(
+        "import",
+        help="turn an ITF trace back into an mrtm trace (checked state by state)",
+        description="Read an ITF trace that `mrtm trace export --itf` wrote, check it (its "
+        "header, every action, and every ITF state against the model's replay), and write "
+        "it as an mrtm trace ('-o -': standard output).  " + EXIT_CODES,
+    )
+    imp.add_argument("itf", type=Path, metavar="ITF")
+    imp.add_argument("-o", "--output", type=Path, metavar="FILE",
+                     help="default: ITF's name with .imported.json")  # fmt: skip
+    imp.set_defaults(func=run_import)
     val = sub.add_parser(
         "validate",
         help="load trace files; one line each (exit 1 if any is bad)",
@@ -444,6 +455,36 @@ def run_export(args: argparse.Namespace) -> int:
     where = write_json(out, to_itf(trace, rep.states))
     print(
         f"wrote {where} ({len(rep.states)} states)",
+        file=sys.stderr if str(out) == STDOUT else sys.stdout,
+    )
+    return EXIT_OK
+
+
+def _imported_name(path: Path) -> Path:
+    name = path.name
+    for suffix in (".itf.json", ".json"):
+        if name.endswith(suffix):
+            name = name[: -len(suffix)]
+            break
+    return path.with_name(name + ".imported.json")
+
+
+def run_import(args: argparse.Namespace) -> int:
+    from .format import load_trace, trace_document
+
+    out = args.output or _imported_name(args.itf)
+    if str(out) != STDOUT:
+        output_file(out, "--output")
+        if out.resolve() == args.itf.resolve():
+            raise ConfigError(f"--output {out}: is the ITF file itself; give another name")
+    trace = load_trace(args.itf)  # an mrtm trace is accepted too (and written as is)
+    where = write_json(out, trace_document(trace))
+    kind = (
+        "every state checked against the model" if trace.verified else "not re-executed (user rule)"
+    )
+    print(
+        f"wrote {where} ({len(trace.actions)} actions, {trace.property} under {trace.target}; "
+        f"{kind})",
         file=sys.stderr if str(out) == STDOUT else sys.stdout,
     )
     return EXIT_OK

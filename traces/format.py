@@ -275,7 +275,8 @@ def parse_json(text: str, source: str) -> Any:
 
 
 def load_trace(path: str | Path, verify: bool = True) -> Trace:
-    """Read, validate and decode a trace file; :class:`TraceError` on any problem.
+    """Read, validate and decode a trace file (an mrtm trace, or an ITF trace
+    :func:`mrtm.traces.itf.to_itf` wrote); :class:`TraceError` on any problem.
 
     With ``verify`` (default) a trace of a built-in profile is re-executed in the
     model and every digest compared (:class:`ReplayDivergence` on the first
@@ -297,7 +298,12 @@ def load_trace(path: str | Path, verify: bool = True) -> Trace:
         raise TraceError(source, "$", f"not UTF-8 text (byte {exc.start})") from None
     if not text.strip():
         raise TraceError(source, "$", "empty file")
-    return decode_trace(parse_json(text, source), source, verify)
+    doc = parse_json(text, source)
+    from .itf import is_itf, load_itf  # itf builds on this module
+
+    if is_itf(doc):
+        return load_itf(doc, source, verify)
+    return decode_trace(doc, source, verify)
 
 
 def _doc_order(doc: Any, path: Sequence[Any]) -> tuple[int, ...]:

@@ -18,13 +18,40 @@ The state after the violating step has ``"violation": true`` in its ``#meta``.
 
 from __future__ import annotations
 
+import json
+import math
 import re
 from collections.abc import Sequence
 from typing import Any
 
-from mrtm.model import Action, State, action_to_dict, state_digest, state_to_dict
+from mrtm import __version__
+from mrtm.model import (
+    Action,
+    DecodeError,
+    Model,
+    MrtmError,
+    Params,
+    State,
+    action_from_dict,
+    action_to_dict,
+    get_profile,
+    profile_names,
+    state_digest,
+    state_from_dict,
+    state_to_dict,
+)
 
-from .format import Trace, params_to_dict
+from .format import (
+    FORMAT,
+    FORMAT_VERSION,
+    Trace,
+    TraceError,
+    _short,
+    decode_trace,
+    digests_of,
+    params_to_dict,
+    trace_document,
+)
 
 ITF_DESCRIPTION = "https://apalache-mc.org/docs/adr/015adr-trace.html"
 VARS = ["clock", "links", "robots", "action", "mbt::actionTaken"]
@@ -70,6 +97,7 @@ def _action(a: Action | None) -> tuple[dict[str, Any], str]:
 
 def to_itf(trace: Trace, states: Sequence[State]) -> dict[str, Any]:
     """The ITF document of ``trace``; ``states`` are its replayed states, initial first."""
+    header = trace_document(trace)
     out_states = []
     for k, s in enumerate(states):
         act, name = _action(trace.actions[k - 1] if k else None)
@@ -90,16 +118,17 @@ def to_itf(trace: Trace, states: Sequence[State]) -> dict[str, Any]:
                 else f"the state after action {trace.step} (ITF state {trace.step + 1}) violates"
             )
         ),
+        # the mrtm trace's header, plain JSON (ITF leaves #meta free): with the states,
+        # all an import needs to give back the same trace
         "mrtm": {
             "target": trace.target,
             "property": trace.property,
             "step": trace.step,
             "params": params_to_dict(trace.params),
             "reals": "energies and distances are decimal strings (ITF has no reals)",
+            **{k: header[k] for k in ("format_version", "mrtm_version", "seed", "violation")},
         },
     }
-    if trace.algebra is not None:
-        meta["mrtm"]["algebra"] = {"law": trace.algebra["law"], "now": trace.algebra["now"]}
     doc: dict[str, Any] = {"#meta": meta, "vars": list(VARS), "states": out_states}
     if trace.loop is not None:
         # ITF's loop: the index of the state the last one returns to (here: equal up to
@@ -196,3 +225,219 @@ def _expr(x: Any, p: str, bad: list[str]) -> None:
         return
     for k, v in x.items():
         _expr(v, f"{p}.{k}", bad)
+
+
+# ------------------------------------------------------------------- import
+
+#: The fields whose values are reals (ITF writes them as decimal strings).
+REAL_KEYS = frozenset({"energy", "distance"})
+_DECIMAL = re.compile(r"^-?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?$")
+#: The variables an imported trace needs (``mbt::actionTaken`` is optional).
+NEEDED = ("clock", "links", "robots", "action")
+
+
+def is_itf(doc: Any) -> bool:
+    """Whether a parsed JSON document is an ITF trace rather than an mrtm trace."""
+    return isinstance(doc, dict) and "states" in doc and "vars" in doc and "format" not in doc
+
+
+def _fail(source: str, path: str, message: str) -> TraceError:
+    return TraceError(source, path, message)
+
+
+def plain(x: Any, path: str, source: str, key: str | None = None) -> Any:
+    """An ITF expression as the plain JSON of mrtm's trace format: ``#bigint`` an
+    integer, ``#tup`` and ``#set`` lists (a set sorted), the variant ``None`` null,
+    the decimal string of a real (a field of :data:`REAL_KEYS`) its float."""
+    if isinstance(x, bool):
+        return x
+    if isinstance(x, str):
+        if key not in REAL_KEYS:
+            return x
+        if not _DECIMAL.match(x):
+            raise _fail(source, path, f"{_short(x)} is not a decimal number")
+        value = float(x)
+        if not math.isfinite(value):
+            raise _fail(source, path, f"{_short(x)} is out of the range of a float")
+        return value
+    if isinstance(x, int):
+        return float(x) if key in REAL_KEYS else x
+    if isinstance(x, list):
+        return [plain(v, f"{path}[{k}]", source, key) for k, v in enumerate(x)]
+    if not isinstance(x, dict):
+        raise _fail(source, path, f"{type(x).__name__} is not an ITF expression")
+    if "#bigint" in x:
+        n = int(x["#bigint"])
+        return float(n) if key in REAL_KEYS else n
+    if "#tup" in x:
+        return plain(x["#tup"], f"{path}.#tup", source, key)
+    if "#set" in x:
+        items = plain(x["#set"], f"{path}.#set", source, key)
+        return sorted(items, key=lambda v: json.dumps(v, sort_keys=True))
+    if "#map" in x or "#unserializable" in x:
+        raise _fail(source, path, f"{next(iter(x))} has no counterpart in an mrtm trace")
+    if set(x) == {"tag", "value"} and x["tag"] == "None" and x["value"] == {"#tup": []}:
+        return None
+    return {k: plain(v, f"{path}.{k}", source, k) for k, v in x.items()}
+
+
+def _read_action(x: Any, path: str, source: str) -> tuple[str, dict[str, Any]]:
+    """The name and fields of an ITF action variant ``{"tag": name, "value": record}``."""
+    if not (isinstance(x, dict) and set(x) == {"tag", "value"} and isinstance(x["tag"], str)):
+        raise _fail(source, path, 'an action is a variant {"tag": name, "value": record}')
+    body = x["value"]
+    if body == {"#tup": []}:
+        return x["tag"], {}
+    if not isinstance(body, dict) or any(k.startswith("#") for k in body):
+        raise _fail(source, f"{path}.value", "an action's value is a record of its fields")
+    fields_ = plain(body, f"{path}.value", source)
+    if "type" in fields_:
+        raise _fail(source, f"{path}.value.type", "unexpected field (the tag names the action)")
+    return x["tag"], fields_
+
+
+def _read_state(st: dict[str, Any], path: str, source: str) -> dict[str, Any]:
+    return {v: plain(st[v], f"{path}.{v}", source) for v in ("clock", "links", "robots")}
+
+
+def itf_document(doc: Any, source: str = "<data>") -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The mrtm trace document an ITF trace stands for, and its states as plain JSON.
+
+    The header (target, parameters, seed, the violation) is the ``mrtm`` record of
+    the trace's ``#meta``, as :func:`to_itf` writes it; the initial state and the
+    actions come from the ITF states.  Digests are taken from the states' ``#meta``
+    where every state has one, else left for :func:`load_itf` to compute.
+    """
+    bad = itf_problems(doc)
+    if bad:
+        path, _, message = bad[0].partition(": ")
+        raise _fail(source, path, message)
+    missing = [v for v in NEEDED if v not in doc["vars"]]
+    if missing:
+        raise _fail(
+            source, "$.vars", f"no variable {missing[0]!r}: an mrtm trace needs {list(NEEDED)}"
+        )
+    states = doc["states"]
+    if not states:
+        raise _fail(source, "$.states", "no states (the initial state is state 0)")
+    mrtm = doc.get("#meta", {}).get("mrtm")  # (itf_problems: #meta is an object)
+    if not isinstance(mrtm, dict):
+        raise _fail(
+            source, "$.#meta.mrtm",
+            "no mrtm header (target, params, violation): not a trace `mrtm trace export` wrote",
+        )  # fmt: skip
+    for key in ("target", "params", "violation"):
+        if key not in mrtm:
+            raise _fail(
+                source, f"$.#meta.mrtm.{key}",
+                "missing (an older export? export the trace again with this mrtm)",
+            )  # fmt: skip
+    plain_states, actions = [], []
+    for k, st in enumerate(states):
+        p = f"$.states[{k}]"
+        plain_states.append(_read_state(st, p, source))
+        tag, body = _read_action(st["action"], f"{p}.action", source)
+        taken = st.get("mbt::actionTaken", tag)
+        if taken != tag:
+            raise _fail(
+                source, f'{p}["mbt::actionTaken"]', f"{_short(repr(taken))} but the action is {tag}"
+            )
+        if k == 0:
+            if tag != "init":
+                raise _fail(source, f"{p}.action.tag", f"state 0 is reached by init, not {tag}")
+            continue
+        actions.append({"type": tag, **body})
+    metas = [st.get("#meta", {}) for st in states]
+    for k, m in enumerate(metas):
+        if not isinstance(m, dict):
+            raise _fail(source, f"$.states[{k}].#meta", "not an object")
+    digests = [m.get("digest") for m in metas]
+    violation = mrtm["violation"]
+    flagged = [k for k, m in enumerate(metas) if m.get("violation") is True]
+    step = violation.get("step") if isinstance(violation, dict) else None
+    if flagged and isinstance(step, int) and flagged != [step + 1]:
+        raise _fail(
+            source, f"$.states[{flagged[0]}].#meta.violation",
+            f"flags state {flagged[0]} but the violation is after action {step} (state {step + 1})",
+        )  # fmt: skip
+    loop = doc.get("loop")
+    if loop is not None and isinstance(violation, dict) and violation.get("loop") != loop:
+        raise _fail(source, "$.loop", f"loop {loop} but the header's is {violation.get('loop')}")
+    out: dict[str, Any] = {
+        "format": FORMAT,
+        "format_version": mrtm.get("format_version", FORMAT_VERSION),
+        "mrtm_version": mrtm.get("mrtm_version", __version__),
+        "target": mrtm["target"],
+        "params": mrtm["params"],
+        "seed": mrtm.get("seed"),
+        "violation": violation,
+        "initial": plain_states[0],
+        "actions": actions,
+    }
+    if all(isinstance(d, str) for d in digests):
+        out["initial_digest"] = digests[0]
+        out["digests"] = digests[1:]
+    return out, plain_states
+
+
+def load_itf(doc: Any, source: str = "<data>", verify: bool = True) -> Trace:
+    """An ITF trace as a loaded, validated :class:`~mrtm.traces.format.Trace`.
+
+    Everything :func:`~mrtm.traces.format.decode_trace` checks is checked; then, for
+    a built-in profile, the trace is re-executed in the model and every ITF state
+    compared with the model's (an ITF trace carries each state, an mrtm trace only
+    their digests): the first field that differs is the error.
+    """
+    out, plain_states = itf_document(doc, source)
+    builtin = isinstance(out["target"], str) and out["target"] in profile_names()
+    if "digests" not in out:
+        if not builtin:
+            raise _fail(
+                source, "$.states[0].#meta.digest",
+                "no digests, and a user rule's trace cannot be re-executed to compute them",
+            )  # fmt: skip
+        out["digests"] = _replayed_digests(out, source)
+    trace = decode_trace(out, source, verify)
+    if verify and builtin:
+        model = Model(trace.params, get_profile(trace.target))
+        s = trace.initial
+        for k, expect in enumerate(plain_states):
+            if k:
+                s = model.step(s, trace.actions[k - 1])
+            got = state_to_dict(s)
+            if got != expect:
+                where = _first_difference(expect, got, f"$.states[{k}]")
+                raise _fail(
+                    source,
+                    where,
+                    f"differs from the model's state {k} (the file's value is not the replay's)",
+                )
+    return trace
+
+
+def _replayed_digests(out: dict[str, Any], source: str) -> list[str]:
+    try:
+        params = Params(**out["params"])
+        initial = state_from_dict(out["initial"], "$.states[0]")
+        n = len(initial.robots)
+        actions = [
+            action_from_dict(a, n, f"$.states[{k + 1}].action")
+            for k, a in enumerate(out["actions"])
+        ]
+        return digests_of(Model(params, get_profile(out["target"])), initial, actions)
+    except DecodeError as exc:
+        raise _fail(source, exc.path, str(exc).split(": ", 1)[-1]) from None
+    except (MrtmError, TypeError) as exc:
+        raise _fail(source, "$.#meta.mrtm.params", _short(str(exc))) from None
+
+
+def _first_difference(a: Any, b: Any, path: str) -> str:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            if a.get(k) != b.get(k):
+                return _first_difference(a.get(k), b.get(k), f"{path}.{k}")
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        for k, (x, y) in enumerate(zip(a, b, strict=True)):
+            if x != y:
+                return _first_difference(x, y, f"{path}[{k}]")
+    return path
