@@ -306,6 +306,10 @@ _LOADED: dict[str, Kernels] = {}
 _LOCK = threading.Lock()
 
 
+#: What a bound loop takes from the rule module rather than from its own home.
+KERNEL_NAMES = frozenset({"expire", "merge", "turn", "heartbeat"})
+
+
 def _bind_loop(module: types.ModuleType, path: Path, loop: Any = None, name: str = "run") -> Any:
     """``loop`` (default :func:`engine.run`) compiled against this module's kernels,
     cached beside it.
@@ -319,10 +323,19 @@ def _bind_loop(module: types.ModuleType, path: Path, loop: Any = None, name: str
 
     loop = engine.run if loop is None else loop
     home = sys.modules[loop.__module__].__dict__
-    namespace = module.__dict__
+    # a namespace of the loop's own: the rule's kernels, then the loop's helpers (two
+    # loops bound to one rule module never see each other's helpers)
+    namespace = dict(module.__dict__)
     for key in loop.__code__.co_names:
-        if key not in namespace and key in home:
-            namespace[key] = home[key]
+        if key not in home:
+            continue
+        mine = namespace.get(key, home[key])
+        if mine is not home[key] and key not in KERNEL_NAMES:
+            raise RuntimeError(
+                f"{loop.__module__}.{loop.__name__} reads {key!r}, which {module.__name__} "
+                "defines otherwise: rename the helper"
+            )
+        namespace.setdefault(key, home[key])
     code = loop.__code__.replace(co_filename=str(path))
     fn = types.FunctionType(code, namespace, name, loop.__defaults__)
     fn.__module__ = module.__name__

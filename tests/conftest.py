@@ -20,6 +20,7 @@ import json
 import os
 import tempfile
 from collections import defaultdict
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import coverage
@@ -95,30 +96,66 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         session.config.stash[_KEY].append(f"coverage gate failed: {', '.join(short)}")
 
 
+def _pause_coverage(config: pytest.Config) -> Callable[[], None] | None:
+    """Pause the tracer and leave the test's subprocesses unmeasured; returns what
+    resumes it (None: coverage is off)."""
+    plugin = config.pluginmanager.getplugin("_cov")
+    controller = getattr(plugin, "cov_controller", None)
+    if controller is None:
+        return None
+    # the subprocesses unmeasured too: coverage's subprocess patch reads these
+    saved = {k: os.environ.pop(k) for k in _COVERAGE_ENV if k in os.environ}
+    controller.pause()
+    # An xdist worker is itself a subprocess: coverage's subprocess patch started
+    # Coverage objects in it before pytest-cov's, and stopping pytest-cov's resumes
+    # them (coverage stacks its collectors).  Paused too, or "untraced" traces.
+    outer: list[coverage.Coverage] = []
+    while (cur := coverage.Coverage.current()) is not None:
+        cur.stop()
+        outer.append(cur)
+
+    def resume() -> None:
+        for cur in reversed(outer):
+            cur.start()
+        controller.resume()
+        os.environ.update(saved)
+
+    return resume
+
+
 @pytest.hookimpl(hookwrapper=True)
 def pytest_runtest_call(item: pytest.Item):  # type: ignore[no-untyped-def]
-    plugin = item.config.pluginmanager.getplugin("_cov")
-    controller = getattr(plugin, "cov_controller", None)
-    pause = controller is not None and item.get_closest_marker("untraced") is not None
-    # the test's subprocesses unmeasured too: coverage's subprocess patch reads these
-    saved = {k: os.environ.pop(k) for k in _COVERAGE_ENV if pause and k in os.environ}
-    outer: list[coverage.Coverage] = []
-    if pause:
-        controller.pause()
-        # An xdist worker is itself a subprocess: coverage's subprocess patch started
-        # Coverage objects in it before pytest-cov's, and stopping pytest-cov's resumes
-        # them (coverage stacks its collectors).  Paused too, or "untraced" traces.
-        while (cur := coverage.Coverage.current()) is not None:
-            cur.stop()
-            outer.append(cur)
+    resume = None
+    if item.get_closest_marker("untraced") is not None:
+        resume = _pause_coverage(item.config)
     try:
         yield
     finally:
-        if pause:
-            for cur in reversed(outer):
-                cur.start()
-            controller.resume()
-        os.environ.update(saved)
+        if resume is not None:
+            resume()
+
+
+@pytest.fixture
+def traced_cases(request: pytest.FixtureRequest) -> Iterator[Callable[[int], Callable[[], None]]]:
+    """``tick = traced_cases(n)``, then ``tick()`` at the start of every generated
+    case: the first ``n`` cases are traced, the rest run as ``untraced`` tests do.
+    A fuzzer keeps its full count of cases; coverage sees the first ``n`` (the same
+    ones in every run: the searches are derandomized)."""
+    resume: list[Callable[[], None] | None] = []
+
+    def make(n: int) -> Callable[[], None]:
+        seen = [0]
+
+        def tick() -> None:
+            seen[0] += 1
+            if seen[0] == n + 1 and not resume:
+                resume.append(_pause_coverage(request.config))
+
+        return tick
+
+    yield make
+    if resume and resume[0] is not None:
+        resume[0]()
 
 
 #: What coverage's subprocess patch hands a child process.

@@ -107,6 +107,7 @@ def test_printed_double_pick_is_four_steps_and_replays() -> None:
         assert ri.task == rj.task == TaskType.GO_TO_PICK and ri.prev_location == rj.prev_location
 
 
+@pytest.mark.untraced
 def test_sound_holds_to_the_depth_and_is_not_vacuous() -> None:
     for n, depth in ((2, 7), (3, 4)):
         res = bmc(get_profile("sound"), n, depth)
@@ -197,6 +198,7 @@ def test_check_uses_the_bmc_trace_and_it_round_trips(tmp_path) -> None:
     }
 
 
+@pytest.mark.untraced
 def test_check_reports_the_bmc_depths_of_a_holds_verdict(small_budgets: None) -> None:
     from mrtm.properties import z3bmc
 

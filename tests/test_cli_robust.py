@@ -21,6 +21,7 @@ import time
 import types
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -119,6 +120,7 @@ def test_ctrl_c_stops_simulate_within_seconds() -> None:
     assert "Traceback" not in err and "Segmentation" not in err
 
 
+@pytest.mark.untraced
 def test_ctrl_c_keeps_finished_trials_and_a_rerun_resumes(tmp_path: Path) -> None:
     out = tmp_path / "out"
     args = ["reproduce", "--jobs", "2", "--trials", "400", "--out", str(out), "--no-plot"]
@@ -336,6 +338,7 @@ def test_an_empty_rule_never_checks_the_default_profile(capsys: pytest.CaptureFi
     assert "empty rule name" in capsys.readouterr().err
 
 
+@pytest.mark.untraced
 def test_a_rule_in_the_current_folder_is_found(tmp_path: Path) -> None:
     (tmp_path / "myrules.py").write_text(
         "from mrtm.model import MERGE_RULES, MergeRule\n"
@@ -526,6 +529,8 @@ def _tokens(pair: tuple[str, str]) -> list[str]:
 
 #: Generated invocations per run, the default one included (issue 12: >= 1,000 per CI run).
 FUZZ_CASES = 1000
+#: Of which coverage sees the first (the tracer makes each case 2-3x slower).
+TRACED = 150
 COUNT = {"in_process": 0}
 
 
@@ -545,13 +550,17 @@ def _tree_digest() -> str:
 
 @pytest.mark.parametrize("cases", [FUZZ_CASES])
 def test_the_fuzzer_runs_every_subcommand_in_process(
-    fuzz_dir: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch,
+    fuzz_dir: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
     cases: int,
+    traced_cases: Any,
 ) -> None:
     monkeypatch.chdir(fuzz_dir)  # default outputs (traces-out/, ...) land here
     before = _tree_digest()
     seen: set[str] = set()
     COUNT["in_process"] = 0
+    tick = traced_cases(TRACED)  # coverage sees the first ones; all are run
 
     @settings(
         max_examples=cases,
@@ -562,6 +571,7 @@ def test_the_fuzzer_runs_every_subcommand_in_process(
     )
     @given(_argv(fuzz_dir))
     def one(argv: list[str]) -> None:
+        tick()
         t = time.perf_counter()
         code = main(argv)
         cap = capsys.readouterr()

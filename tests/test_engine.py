@@ -235,6 +235,7 @@ def test_generated_source_is_deterministic_and_shared_by_pairs_when_the_rule_ign
     )
 
 
+@pytest.mark.untraced
 def test_the_cached_module_is_never_read_back(tmp_path):
     # Whatever is in the cache file, the engine runs the source generated from model/:
     # a tampered file is rewritten, and the results are right.
@@ -258,6 +259,7 @@ def test_the_cached_module_is_never_read_back(tmp_path):
     assert [f.read_text() for f in files] == originals
 
 
+@pytest.mark.untraced
 def test_runs_are_deterministic_across_processes_and_hash_seeds():
     code = (
         "import json;from mrtm.reference_impl.fast import simulate_fast;"

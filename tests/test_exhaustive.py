@@ -177,6 +177,7 @@ def _pair_search(profile):
     )  # fmt: skip
 
 
+@pytest.mark.untraced
 def test_the_search_checks_its_abstraction_on_the_rule_it_runs():
     from mrtm.model import EXPIRY_RULES, Profile
     from mrtm.properties.examples import fixed_four, sound_copy

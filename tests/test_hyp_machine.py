@@ -42,6 +42,7 @@ def test_printed_double_pick_with_three_robots() -> None:
     assert len(v.trace) <= 5 and isinstance(v.trace[-1], Exchange)
 
 
+@pytest.mark.untraced
 def test_authors_owner_authority_found_and_shrunk() -> None:
     v = _violation("authors", 2, ["owner_authority"])
     assert v.properties == ["owner_authority"]

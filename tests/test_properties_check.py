@@ -108,6 +108,7 @@ def _holds_everywhere_none_vacuous(report) -> None:
     assert not mismatches(report)
 
 
+@pytest.mark.untraced
 def test_sound_holds_everywhere_none_vacuous_at_small_budgets(small_budgets: None) -> None:
     # every checker runs (z3 clauses and algebra, BMC, the three searches, Hypothesis)
     # on count budgets that a unit test affords; the full budgets are the slow test's

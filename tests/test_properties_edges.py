@@ -190,6 +190,7 @@ def test_without_time_run_properties_are_unknown_never_vacuous_or_holds() -> Non
         assert "a larger --budget decides it" in v.details
 
 
+@pytest.mark.untraced
 def test_printed_stale_resurrection_is_vacuous_because_expiry_never_fires(small_budgets) -> None:
     report = check("printed", properties=["no_stale_resurrection"], settings="dev")
     v = report.verdict("no_stale_resurrection")
@@ -289,6 +290,7 @@ def test_check_reports_unreplayed_z3_answers_as_no_answer() -> None:
     assert not dp.method.startswith("z3: proved") and "z3 pair" not in dp.details
 
 
+@pytest.mark.untraced
 def test_an_unreachable_z3_double_pick_is_reported_as_not_reached(small_budgets) -> None:
     far = _profile("far_claim", merge=_far_claim)
     res = z3checks.double_pick(far.merge, 2, 0, 1)

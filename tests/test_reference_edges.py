@@ -247,3 +247,29 @@ def test_simulate_in_the_model_engine_renders_an_imposed_schedule(tmp_path, caps
     doc = json.loads(capsys.readouterr().out)
     assert doc["config"]["expiration"] is None
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _square_or_fail(x: int) -> object:
+    if x == 3:
+        raise ValueError("three")
+    if x == 4:
+        return lambda: None  # does not pickle
+    if x == 5:
+        os._exit(9)  # a worker that dies without a word
+    return x * x
+
+
+def test_fork_map_results_errors_and_dead_workers() -> None:
+    from mrtm.reference_impl.experiments import fork_map
+
+    assert sorted(fork_map(_square_or_fail, [0, 1, 2], 2)) == [0, 1, 4]
+    assert list(fork_map(_square_or_fail, [], 2)) == []
+    with pytest.raises(ValueError, match="three"):
+        list(fork_map(_square_or_fail, [1, 3], 2))  # the worker's exception, raised here
+    with pytest.raises(RuntimeError, match="PicklingError|AttributeError"):
+        list(fork_map(_square_or_fail, [4], 1))
+    with pytest.raises(RuntimeError, match=r"a worker process died \(exit code 9\)"):
+        list(fork_map(_square_or_fail, [5, 1], 1))
+    gen = fork_map(_square_or_fail, [1] * 50, 2)
+    assert next(gen) == 1
+    gen.close()  # the consumer leaves early: the workers are killed, nothing hangs

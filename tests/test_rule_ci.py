@@ -132,6 +132,7 @@ def test_builtin_profiles_expect_the_manifest() -> None:
 # ------------------------------------------------------------- pytest entry points
 
 
+@pytest.mark.untraced
 def test_broken_rule_fails_in_the_plugin_and_the_suite(user_repo: Path) -> None:
     run = user_repo
     (run / "test_rule_suite.py").write_text(SUITES)

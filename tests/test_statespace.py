@@ -10,6 +10,8 @@ in the model to the state it claims.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from mrtm.model import Params
@@ -283,3 +285,20 @@ def test_the_interpreted_explorer_hits_its_limits(monkeypatch):
             )  # fmt: skip
         off = explore_space(PROFILES["sound"], _params(2, None), _rows(2), horizon=1)
     assert off.exhausted and off.states == reference.states
+
+
+def test_a_loop_is_bound_in_a_namespace_of_its_own(tmp_path: Path) -> None:
+    import types
+
+    from mrtm.reference_impl import kernels, statespace
+
+    rules = types.ModuleType("fake_rules")
+    (tmp_path / "fake.py").write_text("# numba's cache needs the file\n")
+    rules.merge = object()  # a kernel: the rule module's is the one the loop reads
+    fn = kernels._bind_loop(rules, tmp_path / "fake.py", statespace.successors, "successors")
+    assert fn.py_func.__globals__["merge"] is rules.merge
+    assert fn.py_func.__globals__["_decode"] is statespace._decode
+    assert "_decode" not in vars(rules)  # the rule module is not written into
+    rules._decode = object()  # a helper of the loop's, defined otherwise there
+    with pytest.raises(RuntimeError, match="reads '_decode', which fake_rules defines otherwise"):
+        kernels._bind_loop(rules, tmp_path / "fake.py", statespace.successors, "successors")

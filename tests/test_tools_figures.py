@@ -103,6 +103,7 @@ def test_the_deadlock_figures_show_printed_reproduced_and_sound_not(
 # ------------------------------------------------------------- chapter 4
 
 
+@pytest.mark.untraced
 def test_table2_plots_every_metric_of_the_six_experiments(
     tmp_path: Path, drawn: list[Any], short_trials: list[Any]
 ) -> None:

@@ -40,6 +40,11 @@ MULTI = {("seed",): {"number", "str", "null"}, ("params", "expiration"): {"numbe
          ("violation", "threshold"): {"number", "null"}}  # fmt: skip
 
 
+#: Cases of a family that coverage sees (the rest run untraced: the tracer makes
+#: each 3x slower, and the first ones already reach every branch the family can).
+TRACED = 60
+
+
 @pytest.fixture(params=[pytest.param(CI, id="ci")])
 def family(request: pytest.FixtureRequest) -> settings:
     """The settings each family is drawn under: ``ci``'s 250 derandomized examples in
@@ -131,13 +136,15 @@ def _copy(doc: dict[str, Any]) -> dict[str, Any]:
 
 
 def test_wrong_kind_at_any_field(
-    bases: list[dict[str, Any]], tmp_path: Path, family: settings
+    bases: list[dict[str, Any]], tmp_path: Path, family: settings, traced_cases: Any
 ) -> None:
     files = Counter(tmp_path)
+    tick = traced_cases(TRACED)
 
     @settings(family)
     @given(data=st.data())
     def bad_kind(data: st.DataObject) -> None:
+        tick()
         doc = _copy(data.draw(st.sampled_from(bases)))
         path = data.draw(st.sampled_from(paths(doc)))
         old = get(doc, path)
@@ -152,13 +159,15 @@ def test_wrong_kind_at_any_field(
 
 
 def test_missing_or_unknown_keys(
-    bases: list[dict[str, Any]], tmp_path: Path, family: settings
+    bases: list[dict[str, Any]], tmp_path: Path, family: settings, traced_cases: Any
 ) -> None:
     files = Counter(tmp_path)
+    tick = traced_cases(TRACED)
 
     @settings(family)
     @given(data=st.data())
     def bad_keys(data: st.DataObject) -> None:
+        tick()
         doc = _copy(data.draw(st.sampled_from(bases)))
         objects = [p for p in paths(doc) if isinstance(get(doc, p), dict)]
         path = data.draw(st.sampled_from(objects))
@@ -304,14 +313,16 @@ def _flip(data: st.DataObject, digest: str) -> str:
 
 
 def test_inconsistent_contents(
-    bases: list[dict[str, Any]], tmp_path: Path, family: settings
+    bases: list[dict[str, Any]], tmp_path: Path, family: settings, traced_cases: Any
 ) -> None:
     files = Counter(tmp_path)
+    tick = traced_cases(TRACED)
     fields: set[str] = set()
 
     @settings(family)
     @given(data=st.data())
     def bad_contents(data: st.DataObject) -> None:
+        tick()
         doc = _copy(data.draw(st.sampled_from(bases)))
         err = assert_clean_rejection(files.file(_inconsistent(data, doc)))
         fields.add(err.field.split("[")[0].split(".")[1] if "." in err.field else err.field)
@@ -454,6 +465,7 @@ def test_cli_rejects_bad_files_in_one_line(
         assert str(path) in err and "Traceback" not in err
 
 
+@pytest.mark.untraced
 def test_cli_subprocess_no_traceback(bases: list[dict[str, Any]], tmp_path: Path) -> None:
     robot, digest, cut = _bad_files(bases, tmp_path)
     for path, code, needle in ((robot, 2, "$.actions[3].robot: robot id 7 out of range"),

@@ -204,13 +204,15 @@ def malformed(draw: st.DrawFn) -> dict[str, Any]:
     return doc
 
 
-def test_generated_malformed_itf_is_rejected_in_one_line() -> None:
+def test_generated_malformed_itf_is_rejected_in_one_line(traced_cases: Any) -> None:
     seen = {"rejected": 0, "accepted": 0}
+    tick = traced_cases(50)  # coverage sees the first 50; all 500 run
 
     @settings(max_examples=FUZZ_CASES, derandomize=True, database=None, deadline=None,
               suppress_health_check=list(HealthCheck))  # fmt: skip
     @given(malformed())
     def one(doc: dict[str, Any]) -> None:
+        tick()
         try:
             load_itf(doc, "fuzz.itf.json")
         except TraceError as exc:
