@@ -11,10 +11,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-
-import networkx as nx
+from typing import TYPE_CHECKING
 
 from .errors import ConfigError
+
+if TYPE_CHECKING:  # networkx costs 0.3 s to import: every command would pay it to start
+    import networkx as nx
 
 
 def connectivity_graph(positions: Sequence[Sequence[float]], sensing_range: float) -> nx.Graph:
@@ -30,6 +32,8 @@ def connectivity_graph(positions: Sequence[Sequence[float]], sensing_range: floa
     """
     if not sensing_range >= 0:
         raise ConfigError(f"sensing range must be non-negative, got {sensing_range!r}")
+    import networkx as nx
+
     n = len(positions)
     g = nx.Graph()
     g.add_nodes_from(range(n))
@@ -57,6 +61,8 @@ def linked(xi: float, yi: float, xj: float, yj: float, sensing_range: float) -> 
 
 def imposed_graph(n: int, links: Iterable[tuple[int, int]]) -> nx.Graph:
     """A link graph from an explicit link set (robots ``0..n-1``)."""
+    import networkx as nx
+
     g = nx.Graph()
     g.add_nodes_from(range(n))
     for a, b in links:

@@ -124,6 +124,12 @@ def write_json(path: str | Path, doc: Any) -> str:
     return str(p)
 
 
+#: The wall-clock cap of a check, in seconds: generous, since it may only leave
+#: verdicts undecided (the verdicts rest on count budgets).  Here, not in
+#: mrtm.properties.check, because the parsers show it and must not import a checker.
+DEFAULT_BUDGET = 300.0
+
+
 # ------------------------------------------------------------ argument types
 
 

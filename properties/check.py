@@ -36,6 +36,7 @@ from mrtm.model import (
     resolve_rule,
     state_digest,
 )
+from mrtm.model.outputs import DEFAULT_BUDGET
 from mrtm.model.rules import PROFILES
 
 from . import z3bmc, z3checks
@@ -58,9 +59,6 @@ from .monitors import Monitor, Observations, consistency_bound, deadlock_bound, 
 
 VerdictName = Literal["holds", "violated", "unknown", "vacuous"]
 
-#: The wall-clock cap of a check, in seconds: generous, since it may only leave
-#: verdicts undecided (the verdicts rest on count budgets).
-DEFAULT_BUDGET = 300.0
 
 
 # ------------------------------------------------------------------------ data

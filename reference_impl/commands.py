@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mrtm.model import ConfigError, connectivity_graph, graph_links, profile_names, resolve_rule
 from mrtm.model.codegen import UncompilableRule
@@ -24,12 +24,11 @@ from mrtm.model.outputs import (
     write_json,
 )
 
-from .config import MAX_ROBOTS, SimConfig
-from .experiments import parse_experiments, run_experiments, summarize
+from .config import MAX_ROBOTS, PAPER_ITERATIONS, PAPER_TRIALS, STANDARD_DISTANCES, SimConfig
 from .progress import Progress
-from .report import format_table, plot, report_dict, write_csv
-from .sim import METRICS, LinkSchedule, simulate_model
-from .statespace import STANDARD_DISTANCES
+
+if TYPE_CHECKING:  # the simulator and the reports import numba and matplotlib: the
+    from .sim import LinkSchedule  # parsers must not wait for them (see cmd_*)
 
 
 def _expiration(text: str) -> int | None:
@@ -53,8 +52,12 @@ def register(sub: Any) -> None:
         "so an interrupted run resumes.  " + EXIT_CODES,
     )
     p.add_argument("--experiments", default="all", help="comma-separated numbers 1..6 or 'all'")
-    p.add_argument("--trials", type=trials, default=20, help="trials per experiment (20)")
-    p.add_argument("--iterations", type=iterations, default=10_000, help="iterations per trial")
+    p.add_argument(
+        "--trials", type=trials, default=PAPER_TRIALS, help=f"trials per experiment ({PAPER_TRIALS})"
+    )
+    p.add_argument(
+        "--iterations", type=iterations, default=PAPER_ITERATIONS, help="iterations per trial"
+    )
     p.add_argument("--profile", default="authors", help=f"one of {profile_names()}")
     p.add_argument(
         "--rule",
@@ -92,7 +95,7 @@ def register(sub: Any) -> None:
         "--range", type=nonneg_float, default=0.5, dest="sensing_range", help="sensing range (m)"
     )
     s.add_argument("--expiration", type=_expiration, default=300, help="threshold or 'off'")
-    s.add_argument("--iterations", type=iterations, default=10_000)
+    s.add_argument("--iterations", type=iterations, default=PAPER_ITERATIONS)
     s.add_argument("--seed", type=int_in(0, 2**32 - 1), default=101)
     s.add_argument(
         "--energy", type=positive_float, default=50.0, help="initial energy of every robot"
@@ -279,6 +282,9 @@ def _uncompilable(exc: UncompilableRule, label: str, hint: str = "") -> ConfigEr
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    from .experiments import parse_experiments, run_experiments, summarize
+    from .report import format_table, plot, report_dict, write_csv
+
     experiments = parse_experiments(args.experiments)
     label, rule = _rule(args)
     out = output_dir(args.out, "--out")
@@ -359,6 +365,7 @@ def load_link_schedule(path: Path, n: int) -> LinkSchedule:
 
 def cmd_simulate(args: argparse.Namespace) -> int:
     from .fast import simulate_fast
+    from .sim import METRICS, simulate_model
 
     label, rule = _rule(args)
     config = SimConfig(

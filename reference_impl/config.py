@@ -4,16 +4,24 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mrtm.model import ConfigError, Params, Profile, get_profile
 from mrtm.model.outputs import MAX_COUNT, MAX_ITERATIONS
 
-from .world import Layout
+if TYPE_CHECKING:  # the world imports numba (seconds): the command line's parsers need
+    from .world import Layout  # only this module's limits
 
 #: The grid of Robotarium's initial-condition generator has 12 x 7 cells and wants more
 #: cells than robots.
 MAX_ROBOTS = 83
+#: Number of trials behind each column of Table 2, and iterations of a trial.
+PAPER_TRIALS = 20
+PAPER_ITERATIONS = 10_000
+
+#: The standard scenario's distances (robot i to the treasure): the checker's trio,
+#: robot 1 the closest, then a fourth robot between.
+STANDARD_DISTANCES = (1.0, 0.5, 1.0, 0.75)
 
 
 @dataclass(frozen=True)
@@ -43,7 +51,7 @@ class SimConfig:
     n_treasures: int = 5
     sensing_range: float = 0.5
     expiration: int | None = 300
-    iterations: int = 10_000
+    iterations: int = PAPER_ITERATIONS
     seed: int = 101
     initial_energy: float = 50.0
     rule: Profile | None = None
@@ -96,6 +104,8 @@ class SimConfig:
 
     @property
     def layout(self) -> Layout:
+        from .world import Layout
+
         return Layout.authors(self.n_treasures)
 
     def to_dict(self) -> dict[str, Any]:

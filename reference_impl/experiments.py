@@ -26,14 +26,12 @@ from typing import Any
 
 from mrtm.model import ConfigError, Profile
 
-from .config import SimConfig
+from .config import PAPER_ITERATIONS, PAPER_TRIALS, SimConfig
 from .fast import simulate_fast
 from .sim import METRICS
 
 #: Authors' threshold for "expiration on"; "off" means no receipt ever expires.
 AUTHORS_EXPIRATION = 300
-#: Number of trials behind each column of Table 2.
-PAPER_TRIALS = 20
 
 METRIC_LABELS = {
     "dist": "Travel distance (m)",
@@ -204,7 +202,7 @@ def _claim(folder: Path | None) -> Iterator[None]:
 def run_experiments(
     experiments: Iterable[int],
     trials: int = PAPER_TRIALS,
-    iterations: int = 10_000,
+    iterations: int = PAPER_ITERATIONS,
     profile: str = "authors",
     seed: int = 101,
     jobs: int = 1,

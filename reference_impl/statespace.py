@@ -561,9 +561,6 @@ def _enlarge(a: np.ndarray, count: int, need: int) -> np.ndarray:
 
 # ------------------------------------------------------------------ the wrapper
 
-#: The standard scenario's distances (robot i to the treasure): the checker's trio,
-#: robot 1 the closest, then a fourth robot between.
-STANDARD_DISTANCES = (1.0, 0.5, 1.0, 0.75)
 
 #: The spaces whose counts ``data/spaces.json`` pins: (robots, threshold).
 PINNED = ((2, 1), (2, 2), (3, 1), (3, 2))

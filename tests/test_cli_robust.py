@@ -171,15 +171,17 @@ def test_ctrl_c_while_mrtm_starts_is_a_clean_stop(after: float) -> None:
 def test_ctrl_c_at_a_given_python_call_of_check_is_a_clean_stop(calls: int) -> None:
     # moments counted in Python calls (a fixed hash seed: the same in every run), not
     # seconds: the start-up, the imports of networkx, numba and z3, the first z3
-    # lemmas.  Where they were chosen, 470,000 and 556,834 land in z3's ctypes
-    # argument conversion: without mrtm._stop.is_interrupt's wrapped form, exit 70
+    # lemmas.  Where they were chosen, 470,000 and 556,834 landed in z3's ctypes
+    # argument conversion (without mrtm._stop.is_interrupt's wrapped form, exit 70);
+    # since the parsers stopped importing the checkers they land elsewhere, and
+    # test_a_ctrl_c_that_a_library_wrapped_is_still_a_stop pins the wrapped form
     code, how, err = interrupt_at(calls, ["check", "--profile", "sound"])
     assert how == "ok", (code, how, err[-3000:])
 
 
 def test_the_injector_never_counts_a_run_it_did_not_interrupt() -> None:
     assert interrupt_at(10**9, ["--version"])[:2] == ("0", "ended first")
-    assert interrupt_at(50_000, ["--version"])[:2] == ("130", "ok")  # loading the commands
+    assert interrupt_at(20_000, ["--version"])[:2] == ("130", "ok")  # loading the commands
 
 
 def test_a_ctrl_c_a_finalizer_swallows_while_mrtm_loads_is_still_a_stop() -> None:
@@ -305,16 +307,17 @@ def test_outputs_are_checked_before_the_work(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     # The work itself must never start: each entry point fails the test if it is reached.
-    import mrtm.reference_impl.commands as rc
-    import mrtm.tools.commands as tc
-    import mrtm.traces.commands as trc
+    # (the commands import them when they run: patched where they are defined)
+    import mrtm.properties
+    import mrtm.reference_impl.experiments as rx
+    import mrtm.tools.compare as tc
     import mrtm.traces.format as tf
 
     def reached(*args: object, **kw: object) -> None:
         pytest.fail("the work started before its outputs were checked")
 
-    monkeypatch.setattr(trc, "check", reached)
-    monkeypatch.setattr(rc, "run_experiments", reached)
+    monkeypatch.setattr(mrtm.properties, "check", reached)
+    monkeypatch.setattr(rx, "run_experiments", reached)
     monkeypatch.setattr(tc, "compare_rules", reached)
     monkeypatch.setattr(tf, "load_trace", reached)
     blocker = tmp_path / "file"

@@ -19,10 +19,10 @@ from mrtm.model.rules import PROFILES
 from mrtm.properties.explore import abstract_key, reachable
 from mrtm.properties.iteration import IterationModel, Scenario, distance_table
 from mrtm.properties.monitors import Ghost
+from mrtm.reference_impl.config import STANDARD_DISTANCES
 from mrtm.reference_impl.statespace import (
     MAX_ROBOTS,
     PINNED,
-    STANDARD_DISTANCES,
     explore_space,
     pinned_spaces,
     space_key,

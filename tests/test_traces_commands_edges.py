@@ -13,7 +13,6 @@ from PIL import Image
 
 from mrtm.cli import main
 from mrtm.properties.check import DEFAULT_BUDGET, Report, Verdict
-from mrtm.traces import commands
 from mrtm.traces.corpus import corpus_dir
 from mrtm.traces.format import load_trace
 
@@ -47,7 +46,9 @@ def test_a_drift_fails_its_junit_case_and_says_why(
         asked.append((target, kw))
         return _report(budget)
 
-    monkeypatch.setattr(commands, "check", fake_check)
+    import mrtm.properties
+
+    monkeypatch.setattr(mrtm.properties, "check", fake_check)  # run_check imports it
     junit, rep, traces = tmp_path / "r.xml", tmp_path / "r.json", tmp_path / "t"
     code, out, _ = run(capsys, "check", "--profile", "printed", "--budget", budget,
                        "--junit", junit, "--json", rep, "--traces", traces)  # fmt: skip

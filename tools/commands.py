@@ -9,6 +9,7 @@ from typing import Any
 
 from mrtm.model import ConfigError, resolve_rule
 from mrtm.model.outputs import (
+    DEFAULT_BUDGET,
     STDOUT,
     int_in,
     iterations,
@@ -19,12 +20,11 @@ from mrtm.model.outputs import (
     write_json,
 )
 from mrtm.properties import property_names
-from mrtm.properties.check import DEFAULT_BUDGET
-from mrtm.reference_impl.experiments import parse_experiments
-from mrtm.traces.format import write_trace
+from mrtm.reference_impl.config import PAPER_ITERATIONS as DEFAULT_ITERATIONS
+from mrtm.reference_impl.config import PAPER_TRIALS as DEFAULT_TRIALS
 
-from .ci import trace_path
-from .compare import DEFAULT_ITERATIONS, DEFAULT_TRIALS, compare_rules
+# compare, ci and the trace format load the checkers and the simulator: imported by
+# the command that runs, not by the parsers every invocation builds
 
 
 def register(subparsers: Any) -> None:
@@ -74,6 +74,12 @@ def register(subparsers: Any) -> None:
 
 
 def run_compare(args: argparse.Namespace) -> int:
+    from mrtm.reference_impl.experiments import parse_experiments
+    from mrtm.traces.format import write_trace
+
+    from .ci import trace_path
+    from .compare import compare_rules
+
     if args.no_check and args.no_metrics:
         raise ConfigError("--no-check and --no-metrics leave nothing to compare")
     for rule in (args.rule_a, args.rule_b):

@@ -19,14 +19,14 @@ from typing import Any
 from mrtm.model import PROFILES, ConfigError, MergeRule, Profile
 from mrtm.properties import Report, check, expected_verdicts, report_to_dict
 from mrtm.properties.check import DEFAULT_BUDGET, resolve_target
-from mrtm.reference_impl.config import SimConfig
+from mrtm.reference_impl.config import PAPER_ITERATIONS, PAPER_TRIALS, SimConfig
 from mrtm.reference_impl.experiments import EXPERIMENTS, METRIC_LABELS, fork_map
 from mrtm.reference_impl.fast import simulate_fast
 from mrtm.reference_impl.sim import METRICS
 
 #: The default size is the paper's (Table 2): every rule runs in the compiled engine.
-DEFAULT_TRIALS = 20
-DEFAULT_ITERATIONS = 10_000
+DEFAULT_TRIALS = PAPER_TRIALS
+DEFAULT_ITERATIONS = PAPER_ITERATIONS
 
 RuleLike = str | Profile | MergeRule
 

@@ -17,9 +17,9 @@ from importlib import resources
 from pathlib import Path
 
 from mrtm.model.rules import PROFILES
+from mrtm.reference_impl.config import STANDARD_DISTANCES
 from mrtm.reference_impl.statespace import (
     PINNED,
-    STANDARD_DISTANCES,
     explore_space,
     space_key,
     standard_params,

@@ -19,6 +19,7 @@ from xml.sax.saxutils import escape, quoteattr
 
 from mrtm.model import ConfigError, profile_names, resolve_rule
 from mrtm.model.outputs import (
+    DEFAULT_BUDGET,
     EXIT_CODES,
     STDOUT,
     output_dir,
@@ -27,10 +28,10 @@ from mrtm.model.outputs import (
     positive_int,
     write_json,
 )
-from mrtm.properties import check, mismatches, property_names, report_to_dict
-from mrtm.properties.check import DEFAULT_BUDGET, expected_verdicts, state_drift
+from mrtm.properties import property_names
 
-from .format import write_trace
+# The checkers, the trace format and the simulator are imported by the commands that
+# use them, not here: the parsers are built for every invocation (--help included).
 
 EXIT_OK, EXIT_MISMATCH = 0, 1
 
@@ -99,6 +100,10 @@ def _expiration(text: str | None) -> Any:
 
 
 def run_check(args: argparse.Namespace) -> int:
+    from mrtm.properties import check, expected_verdicts, mismatches, report_to_dict, state_drift
+
+    from .format import write_trace
+
     # an empty --rule (an unset $MRTM_RULE in CI) is an error, never the default profile
     target = args.rule if args.rule is not None else (args.profile or "sound")
     resolve_rule(target)
@@ -250,7 +255,7 @@ def _render_suffix(path: Path | None) -> None:
 def run_replay(args: argparse.Namespace) -> int:
     from mrtm.reference_impl.progress import Progress
 
-    from .format import load_trace
+    from .format import load_trace, write_trace
     from .replay import replay
     from .text import render_replay
 
@@ -353,7 +358,7 @@ def _register_shrink(subparsers: Any) -> None:
 def run_shrink(args: argparse.Namespace) -> int:
     from mrtm.reference_impl.progress import Progress
 
-    from .format import load_trace
+    from .format import load_trace, write_trace
     from .shrink import shrink
 
     out = args.output or args.trace.with_name(args.trace.stem + ".shrunk.json")
