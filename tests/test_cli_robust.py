@@ -513,6 +513,9 @@ def _argv(tmp: Path) -> st.SearchStrategy[list[str]]:
                 st.tuples(st.just("export"), p, p).map(
                     lambda t: [("", t[0]), ("--itf", t[1]), ("-o", t[2])]
                 ),
+                st.tuples(st.just("import"), p, p).map(
+                    lambda t: [("", t[0]), ("", t[1]), ("-o", t[2])]
+                ),
                 st.just([("", "corpus"), ("--budget", "nan")]),
                 st.just([("", "nope")]),
             ),
