@@ -14,6 +14,7 @@ import itertools
 import json
 import math
 import multiprocessing
+import multiprocessing.connection
 import os
 import signal
 from collections.abc import Callable, Iterable, Iterator
@@ -294,24 +295,39 @@ def fork_map(fn: Callable[[Any], Any], tasks: Iterable[Any], jobs: int) -> Itera
         return
     ctx = multiprocessing.get_context("fork")
     counter = ctx.Value("q", 0)  # the next task number (its own lock)
-    reader, writer = ctx.Pipe(duplex=False)
-    lock = ctx.Lock()  # one result at a time on the pipe
+    # a pipe per worker, its write end closed here: a worker that dies, even halfway
+    # through a result, is an end of file on its own pipe, never a wait on the others
+    pipes = [ctx.Pipe(duplex=False) for _ in range(max(1, min(jobs, len(todo))))]
     workers = [
-        ctx.Process(target=_fork_worker, args=(fn, todo, counter, writer, lock), daemon=True)
-        for _ in range(max(1, min(jobs, len(todo))))
+        ctx.Process(target=_fork_worker, args=(fn, todo, counter, w), daemon=True)
+        for _, w in pipes
     ]
     try:
         for w in workers:
             w.start()
-        for _ in range(len(todo)):
-            while not reader.poll(0.5):
-                dead = [w.exitcode for w in workers if w.exitcode not in (None, 0)]
-                if dead:
-                    raise RuntimeError(f"a worker process died (exit code {dead[0]})")
-            ok, value = reader.recv()
-            if not ok:
-                raise value
-            yield value
+        for _, end in pipes:
+            end.close()
+        live = {r: w for (r, _), w in zip(pipes, workers, strict=True)}
+        got = 0
+        while got < len(todo):
+            if not live:
+                codes = sorted({w.exitcode for w in workers if w.exitcode})
+                raise RuntimeError(
+                    "a worker process ended without sending its result"
+                    + (f" (exit code {codes[0]})" if codes else "")
+                )
+            for r in multiprocessing.connection.wait(list(live)):
+                try:
+                    ok, value = r.recv()
+                except (EOFError, OSError):  # that worker is gone
+                    live.pop(r).join(1)
+                    continue
+                except Exception as exc:  # noqa: BLE001 (an exception that does not unpickle)
+                    raise RuntimeError(f"a worker's result could not be read back: {exc!r}") from None
+                if not ok:
+                    raise value
+                got += 1
+                yield value
     finally:
         for w in workers:
             if w.pid is not None:
@@ -319,13 +335,12 @@ def fork_map(fn: Callable[[Any], Any], tasks: Iterable[Any], jobs: int) -> Itera
         for w in workers:
             if w.pid is not None:
                 w.join()
-        reader.close()
-        writer.close()
+        for r, end in pipes:
+            r.close()
+            end.close()
 
 
-def _fork_worker(  # type: ignore[no-untyped-def]
-    fn: Callable[[Any], Any], todo: list[Any], counter, writer, lock
-) -> None:
+def _fork_worker(fn: Callable[[Any], Any], todo: list[Any], counter: Any, writer: Any) -> None:
     _quiet_worker()
     while True:
         with counter.get_lock():
@@ -335,13 +350,14 @@ def _fork_worker(  # type: ignore[no-untyped-def]
             return
         try:
             out: tuple[bool, Any] = (True, fn(todo[k]))
-        except Exception as exc:  # noqa: BLE001 (raised again in the parent)
+        except BaseException as exc:  # noqa: BLE001 (raised again in the parent)
+            if not isinstance(exc, Exception):  # exit() in a task must not end the parent
+                exc = RuntimeError(f"a task raised {type(exc).__name__}: {exc}")
             out = (False, exc)
-        with lock:
-            try:
-                writer.send(out)  # pickled first: a failure writes nothing
-            except Exception as exc:  # noqa: BLE001 (a result that does not pickle)
-                writer.send((False, RuntimeError(f"{type(exc).__name__}: {exc}")))
+        try:
+            writer.send(out)  # pickled first: a failure writes nothing
+        except Exception as exc:  # noqa: BLE001 (a result that does not pickle)
+            writer.send((False, RuntimeError(f"{type(exc).__name__}: {exc}")))
 
 
 @dataclass(frozen=True)

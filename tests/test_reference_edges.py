@@ -7,6 +7,7 @@ import dataclasses
 import io
 import json
 import os
+import sys
 import textwrap
 
 import pytest
@@ -256,6 +257,10 @@ def _square_or_fail(x: int) -> object:
         return lambda: None  # does not pickle
     if x == 5:
         os._exit(9)  # a worker that dies without a word
+    if x == 6:
+        sys.exit(0)  # a task that exits "successfully"
+    if x == 7:
+        os._exit(0)
     return x * x
 
 
@@ -268,8 +273,15 @@ def test_fork_map_results_errors_and_dead_workers() -> None:
         list(fork_map(_square_or_fail, [1, 3], 2))  # the worker's exception, raised here
     with pytest.raises(RuntimeError, match="PicklingError|AttributeError"):
         list(fork_map(_square_or_fail, [4], 1))
-    with pytest.raises(RuntimeError, match=r"a worker process died \(exit code 9\)"):
+    with pytest.raises(RuntimeError, match=r"ended without sending its result \(exit code 9\)"):
         list(fork_map(_square_or_fail, [5, 1], 1))
+    with pytest.raises(RuntimeError, match="a task raised SystemExit"):
+        list(fork_map(_square_or_fail, [1, 6, 2], 2))  # never the parent's exit
+    with pytest.raises(RuntimeError, match="ended without sending its result"):
+        list(fork_map(_square_or_fail, [7, 1], 1))  # exit code 0, result missing
+    # the other worker's results still arrive while one is dead
+    with pytest.raises(RuntimeError, match="exit code 9"):
+        list(fork_map(_square_or_fail, [5] + [1] * 20, 2))
     gen = fork_map(_square_or_fail, [1] * 50, 2)
     assert next(gen) == 1
     gen.close()  # the consumer leaves early: the workers are killed, nothing hangs

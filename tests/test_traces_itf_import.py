@@ -224,3 +224,50 @@ def test_generated_malformed_itf_is_rejected_in_one_line(traced_cases: Any) -> N
     one()
     assert seen["rejected"] + seen["accepted"] >= FUZZ_CASES
     assert seen["rejected"] >= 0.8 * FUZZ_CASES, seen
+
+
+def test_sets_are_ordered_by_value_as_the_model_orders_them() -> None:
+    # [0, 10] after [0, 2]: a text order of the links would differ from the model's
+    from mrtm.model import Model, Params, SetLinks, Tick, state_digest, state_to_dict
+    from mrtm.traces.format import decode_trace, digests_of
+
+    p = Params(n_robots=11, n_treasures=1, n_chargers=1, expiration=1)
+    m = Model(p, get_profile("lww"))
+    s0 = m.init_state()
+    acts = [SetLinks(links=((0, 2), (0, 10))), Tick()]
+    doc = {"format": "mrtm-trace", "format_version": 1, "mrtm_version": "0.1.0",
+           "target": "lww", "params": json.loads(json.dumps(vars(p))), "seed": None,
+           "violation": {"property": "owner_authority", "step": 1, "method": "hand"},
+           "initial": state_to_dict(s0), "initial_digest": state_digest(s0),
+           "actions": [{"type": "SetLinks", "links": [[0, 2], [0, 10]]}, {"type": "Tick"}],
+           "digests": digests_of(m, s0, acts)}  # fmt: skip
+    trace = decode_trace(doc, "x")
+    itf = json.loads(json.dumps(to_itf(trace, verify_digests(trace, get_profile("lww")))))
+    assert load_itf(itf, "x") == trace
+
+
+@pytest.mark.parametrize(
+    ("value", "words"),
+    [({"#bigint": "1" + "0" * 400}, "out of range"), ({"#bigint": "9" * 5000}, "out of range")],
+)
+def test_huge_integers_are_one_line(value: Any, words: str) -> None:
+    doc = exported("lww-owner_authority.json")
+    doc["states"][0]["robots"][0]["energy"] = value
+    _raises(doc, "$.states[0].robots[0].energy", words)
+
+
+def test_deep_nesting_is_one_line() -> None:
+    doc = exported("lww-owner_authority.json")
+    deep: Any = []
+    for _ in range(3000):
+        deep = [deep]
+    doc["states"][0]["clock"] = deep
+    _raises(doc, "$", "nested too deeply")
+
+
+def test_a_user_rules_itf_states_must_be_their_own_digests() -> None:
+    doc = exported("lww-owner_authority.json")
+    doc["#meta"]["mrtm"]["target"] = "mymod:rule"  # not re-executed at load
+    assert not load_itf(copy.deepcopy(doc), "t.itf.json").verified
+    doc["states"][5]["robots"][0]["energy"] = "12.5"
+    _raises(doc, "$.states[5]", "an edited state?")

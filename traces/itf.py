@@ -267,13 +267,19 @@ def plain(x: Any, path: str, source: str, key: str | None = None) -> Any:
     if not isinstance(x, dict):
         raise _fail(source, path, f"{type(x).__name__} is not an ITF expression")
     if "#bigint" in x:
-        n = int(x["#bigint"])
+        digits = x["#bigint"]
+        if len(digits) > 40:  # beyond any integer or float of a trace (and int()'s limit)
+            raise _fail(source, path, f"#bigint of {len(digits)} digits is out of range")
+        n = int(digits)
         return float(n) if key in REAL_KEYS else n
     if "#tup" in x:
         return plain(x["#tup"], f"{path}.#tup", source, key)
     if "#set" in x:
         items = plain(x["#set"], f"{path}.#set", source, key)
-        return sorted(items, key=lambda v: json.dumps(v, sort_keys=True))
+        try:  # by value, as the model orders its sets ([0, 2] before [0, 10])
+            return sorted(items)
+        except TypeError:  # mixed kinds: no model set is, the comparison will say where
+            return sorted(items, key=lambda v: json.dumps(v, sort_keys=True))
     if "#map" in x or "#unserializable" in x:
         raise _fail(source, path, f"{next(iter(x))} has no counterpart in an mrtm trace")
     if set(x) == {"tag", "value"} and x["tag"] == "None" and x["value"] == {"#tup": []}:
@@ -388,6 +394,13 @@ def load_itf(doc: Any, source: str = "<data>", verify: bool = True) -> Trace:
     compared with the model's (an ITF trace carries each state, an mrtm trace only
     their digests): the first field that differs is the error.
     """
+    try:
+        return _load_itf(doc, source, verify)
+    except RecursionError:
+        raise _fail(source, "$", "not a trace (nested too deeply)") from None
+
+
+def _load_itf(doc: Any, source: str, verify: bool) -> Trace:
     out, plain_states = itf_document(doc, source)
     builtin = isinstance(out["target"], str) and out["target"] in profile_names()
     if "digests" not in out:
@@ -398,6 +411,18 @@ def load_itf(doc: Any, source: str = "<data>", verify: bool = True) -> Trace:
             )  # fmt: skip
         out["digests"] = _replayed_digests(out, source)
     trace = decode_trace(out, source, verify)
+    if not builtin:  # not re-executed: each ITF state must at least be its own digest
+        recorded = [out.get("initial_digest"), *out["digests"]]
+        for k, expect in enumerate(plain_states):
+            try:
+                got_digest = state_digest(state_from_dict(expect, f"$.states[{k}]"))
+            except DecodeError as exc:
+                raise _fail(source, exc.path, str(exc).split(": ", 1)[-1]) from None
+            if got_digest != recorded[k]:
+                raise _fail(
+                    source, f"$.states[{k}]",
+                    f"its digest is {got_digest}, its #meta says {recorded[k]} (an edited state?)",
+                )  # fmt: skip
     if verify and builtin:
         model = Model(trace.params, get_profile(trace.target))
         s = trace.initial
