@@ -287,8 +287,8 @@ def fork_map(fn: Callable[[Any], Any], tasks: Iterable[Any], jobs: int) -> Itera
     its ``terminate`` joins a feeder thread that can be blocked forever on a full
     pipe once the workers are gone, and a Ctrl-C then hung the command after it had
     said it stopped.  Here the workers take task numbers from a shared counter (the
-    tasks themselves reach them through the fork, never pickled) and send results
-    through one pipe; the parent only reads it.
+    tasks themselves reach them through the fork, never pickled) and each sends its
+    results through a pipe of its own, which the parent only reads.
     """
     todo = list(tasks)
     if not todo:
@@ -299,8 +299,7 @@ def fork_map(fn: Callable[[Any], Any], tasks: Iterable[Any], jobs: int) -> Itera
     # through a result, is an end of file on its own pipe, never a wait on the others
     pipes = [ctx.Pipe(duplex=False) for _ in range(max(1, min(jobs, len(todo))))]
     workers = [
-        ctx.Process(target=_fork_worker, args=(fn, todo, counter, w), daemon=True)
-        for _, w in pipes
+        ctx.Process(target=_fork_worker, args=(fn, todo, counter, w), daemon=True) for _, w in pipes
     ]
     try:
         for w in workers:
@@ -323,7 +322,9 @@ def fork_map(fn: Callable[[Any], Any], tasks: Iterable[Any], jobs: int) -> Itera
                     live.pop(r).join(1)
                     continue
                 except Exception as exc:  # noqa: BLE001 (an exception that does not unpickle)
-                    raise RuntimeError(f"a worker's result could not be read back: {exc!r}") from None
+                    raise RuntimeError(
+                        f"a worker's result could not be read back: {exc!r}"
+                    ) from None
                 if not ok:
                     raise value
                 got += 1

@@ -4,6 +4,7 @@ state is checked against the model, and a malformed ITF trace is one clear line.
 from __future__ import annotations
 
 import copy
+import functools
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -162,7 +163,7 @@ def test_the_cli_imports_replays_and_round_trips(
 FUZZ_CASES = 500
 BASES = ["lww-owner_authority.json", "printed-merge_idempotent.json",
          "printed-no_permanent_deadlock.json"]  # fmt: skip
-_BASE_DOCS = {name: exported(name) for name in BASES}
+_base_doc = functools.cache(exported)  # built when the fuzzer first draws, not at collection
 JUNK = st.one_of(
     st.none(), st.booleans(), st.integers(-3, 2**60), st.floats(allow_nan=False),
     st.text(max_size=4), st.just({"#bigint": "x"}), st.just({"#tup": 1}), st.just({"#map": []}),
@@ -183,7 +184,7 @@ def _paths(x: Any, path: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
 
 @st.composite
 def malformed(draw: st.DrawFn) -> dict[str, Any]:
-    doc = copy.deepcopy(_BASE_DOCS[draw(st.sampled_from(BASES))])
+    doc = copy.deepcopy(_base_doc(draw(st.sampled_from(BASES))))
     for _ in range(draw(st.integers(1, 3))):
         paths = _paths(doc)[1:]
         if not paths:

@@ -20,8 +20,7 @@ from mrtm.model.outputs import (
     write_json,
 )
 from mrtm.properties import property_names
-from mrtm.reference_impl.config import PAPER_ITERATIONS as DEFAULT_ITERATIONS
-from mrtm.reference_impl.config import PAPER_TRIALS as DEFAULT_TRIALS
+from mrtm.reference_impl.config import PAPER_ITERATIONS, PAPER_TRIALS
 
 # compare, ci and the trace format load the checkers and the simulator: imported by
 # the command that runs, not by the parsers every invocation builds
@@ -34,15 +33,15 @@ def register(subparsers: Any) -> None:
         description="Check two rules (profile names or MODULE:ATTR) with the property catalog "
         "and run both in the paper's six experiments on the same seeds, then print the "
         "verdicts and the Table 2 metrics side by side.  The default run is the paper's "
-        f"size ({DEFAULT_TRIALS} trials of {DEFAULT_ITERATIONS} iterations per experiment).  "
+        f"size ({PAPER_TRIALS} trials of {PAPER_ITERATIONS} iterations per experiment).  "
         "Exit 0: compared (whether or not the rules differ), 2: usage error, 130: "
         "interrupted.",
     )
     p.add_argument("rule_a", metavar="RULE_A", help="profile name or MODULE:ATTR")
     p.add_argument("rule_b", metavar="RULE_B", help="profile name or MODULE:ATTR")
-    p.add_argument("--trials", type=trials, default=DEFAULT_TRIALS, help="trials per experiment")
+    p.add_argument("--trials", type=trials, default=PAPER_TRIALS, help="trials per experiment")
     p.add_argument(
-        "--iterations", type=iterations, default=DEFAULT_ITERATIONS, help="iterations per trial"
+        "--iterations", type=iterations, default=PAPER_ITERATIONS, help="iterations per trial"
     )
     p.add_argument("--experiments", default="all", help="comma-separated numbers 1..6 or 'all'")
     p.add_argument(

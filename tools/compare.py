@@ -24,10 +24,8 @@ from mrtm.reference_impl.experiments import EXPERIMENTS, METRIC_LABELS, fork_map
 from mrtm.reference_impl.fast import simulate_fast
 from mrtm.reference_impl.sim import METRICS
 
-#: The default size is the paper's (Table 2): every rule runs in the compiled engine.
-DEFAULT_TRIALS = PAPER_TRIALS
-DEFAULT_ITERATIONS = PAPER_ITERATIONS
-
+# The default size is the paper's (Table 2, PAPER_TRIALS x PAPER_ITERATIONS): every
+# rule runs in the compiled engine.
 RuleLike = str | Profile | MergeRule
 
 
@@ -250,8 +248,8 @@ def _label(rule: RuleLike) -> str:
 def compare_rules(
     rule_a: RuleLike,
     rule_b: RuleLike,
-    trials: int = DEFAULT_TRIALS,
-    iterations: int = DEFAULT_ITERATIONS,
+    trials: int = PAPER_TRIALS,
+    iterations: int = PAPER_ITERATIONS,
     experiments: Sequence[int] | None = None,
     seed: int = 101,
     budget: float = DEFAULT_BUDGET,

@@ -22,6 +22,7 @@ import json
 import math
 import re
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 from mrtm import __version__
@@ -51,6 +52,7 @@ from .format import (
     digests_of,
     params_to_dict,
     trace_document,
+    verify_digests,
 )
 
 ITF_DESCRIPTION = "https://apalache-mc.org/docs/adr/015adr-trace.html"
@@ -241,10 +243,6 @@ def is_itf(doc: Any) -> bool:
     return isinstance(doc, dict) and "states" in doc and "vars" in doc and "format" not in doc
 
 
-def _fail(source: str, path: str, message: str) -> TraceError:
-    return TraceError(source, path, message)
-
-
 def plain(x: Any, path: str, source: str, key: str | None = None) -> Any:
     """An ITF expression as the plain JSON of mrtm's trace format: ``#bigint`` an
     integer, ``#tup`` and ``#set`` lists (a set sorted), the variant ``None`` null,
@@ -255,21 +253,21 @@ def plain(x: Any, path: str, source: str, key: str | None = None) -> Any:
         if key not in REAL_KEYS:
             return x
         if not _DECIMAL.match(x):
-            raise _fail(source, path, f"{_short(x)} is not a decimal number")
+            raise TraceError(source, path, f"{_short(x)} is not a decimal number")
         value = float(x)
         if not math.isfinite(value):
-            raise _fail(source, path, f"{_short(x)} is out of the range of a float")
+            raise TraceError(source, path, f"{_short(x)} is out of the range of a float")
         return value
     if isinstance(x, int):
         return float(x) if key in REAL_KEYS else x
     if isinstance(x, list):
         return [plain(v, f"{path}[{k}]", source, key) for k, v in enumerate(x)]
     if not isinstance(x, dict):
-        raise _fail(source, path, f"{type(x).__name__} is not an ITF expression")
+        raise TraceError(source, path, f"{type(x).__name__} is not an ITF expression")
     if "#bigint" in x:
         digits = x["#bigint"]
         if len(digits) > 40:  # beyond any integer or float of a trace (and int()'s limit)
-            raise _fail(source, path, f"#bigint of {len(digits)} digits is out of range")
+            raise TraceError(source, path, f"#bigint of {len(digits)} digits is out of range")
         n = int(digits)
         return float(n) if key in REAL_KEYS else n
     if "#tup" in x:
@@ -281,7 +279,7 @@ def plain(x: Any, path: str, source: str, key: str | None = None) -> Any:
         except TypeError:  # mixed kinds: no model set is, the comparison will say where
             return sorted(items, key=lambda v: json.dumps(v, sort_keys=True))
     if "#map" in x or "#unserializable" in x:
-        raise _fail(source, path, f"{next(iter(x))} has no counterpart in an mrtm trace")
+        raise TraceError(source, path, f"{next(iter(x))} has no counterpart in an mrtm trace")
     if set(x) == {"tag", "value"} and x["tag"] == "None" and x["value"] == {"#tup": []}:
         return None
     return {k: plain(v, f"{path}.{k}", source, k) for k, v in x.items()}
@@ -290,15 +288,17 @@ def plain(x: Any, path: str, source: str, key: str | None = None) -> Any:
 def _read_action(x: Any, path: str, source: str) -> tuple[str, dict[str, Any]]:
     """The name and fields of an ITF action variant ``{"tag": name, "value": record}``."""
     if not (isinstance(x, dict) and set(x) == {"tag", "value"} and isinstance(x["tag"], str)):
-        raise _fail(source, path, 'an action is a variant {"tag": name, "value": record}')
+        raise TraceError(source, path, 'an action is a variant {"tag": name, "value": record}')
     body = x["value"]
     if body == {"#tup": []}:
         return x["tag"], {}
     if not isinstance(body, dict) or any(k.startswith("#") for k in body):
-        raise _fail(source, f"{path}.value", "an action's value is a record of its fields")
+        raise TraceError(source, f"{path}.value", "an action's value is a record of its fields")
     fields_ = plain(body, f"{path}.value", source)
     if "type" in fields_:
-        raise _fail(source, f"{path}.value.type", "unexpected field (the tag names the action)")
+        raise TraceError(
+            source, f"{path}.value.type", "unexpected field (the tag names the action)"
+        )
     return x["tag"], fields_
 
 
@@ -317,24 +317,24 @@ def itf_document(doc: Any, source: str = "<data>") -> tuple[dict[str, Any], list
     bad = itf_problems(doc)
     if bad:
         path, _, message = bad[0].partition(": ")
-        raise _fail(source, path, message)
+        raise TraceError(source, path, message)
     missing = [v for v in NEEDED if v not in doc["vars"]]
     if missing:
-        raise _fail(
+        raise TraceError(
             source, "$.vars", f"no variable {missing[0]!r}: an mrtm trace needs {list(NEEDED)}"
         )
     states = doc["states"]
     if not states:
-        raise _fail(source, "$.states", "no states (the initial state is state 0)")
+        raise TraceError(source, "$.states", "no states (the initial state is state 0)")
     mrtm = doc.get("#meta", {}).get("mrtm")  # (itf_problems: #meta is an object)
     if not isinstance(mrtm, dict):
-        raise _fail(
+        raise TraceError(
             source, "$.#meta.mrtm",
             "no mrtm header (target, params, violation): not a trace `mrtm trace export` wrote",
         )  # fmt: skip
     for key in ("target", "params", "violation"):
         if key not in mrtm:
-            raise _fail(
+            raise TraceError(
                 source, f"$.#meta.mrtm.{key}",
                 "missing (an older export? export the trace again with this mrtm)",
             )  # fmt: skip
@@ -345,30 +345,34 @@ def itf_document(doc: Any, source: str = "<data>") -> tuple[dict[str, Any], list
         tag, body = _read_action(st["action"], f"{p}.action", source)
         taken = st.get("mbt::actionTaken", tag)
         if taken != tag:
-            raise _fail(
+            raise TraceError(
                 source, f'{p}["mbt::actionTaken"]', f"{_short(repr(taken))} but the action is {tag}"
             )
         if k == 0:
             if tag != "init":
-                raise _fail(source, f"{p}.action.tag", f"state 0 is reached by init, not {tag}")
+                raise TraceError(
+                    source, f"{p}.action.tag", f"state 0 is reached by init, not {tag}"
+                )
             continue
         actions.append({"type": tag, **body})
     metas = [st.get("#meta", {}) for st in states]
     for k, m in enumerate(metas):
         if not isinstance(m, dict):
-            raise _fail(source, f"$.states[{k}].#meta", "not an object")
+            raise TraceError(source, f"$.states[{k}].#meta", "not an object")
     digests = [m.get("digest") for m in metas]
     violation = mrtm["violation"]
     flagged = [k for k, m in enumerate(metas) if m.get("violation") is True]
     step = violation.get("step") if isinstance(violation, dict) else None
     if flagged and isinstance(step, int) and flagged != [step + 1]:
-        raise _fail(
+        raise TraceError(
             source, f"$.states[{flagged[0]}].#meta.violation",
             f"flags state {flagged[0]} but the violation is after action {step} (state {step + 1})",
         )  # fmt: skip
     loop = doc.get("loop")
     if loop is not None and isinstance(violation, dict) and violation.get("loop") != loop:
-        raise _fail(source, "$.loop", f"loop {loop} but the header's is {violation.get('loop')}")
+        raise TraceError(
+            source, "$.loop", f"loop {loop} but the header's is {violation.get('loop')}"
+        )
     out: dict[str, Any] = {
         "format": FORMAT,
         "format_version": mrtm.get("format_version", FORMAT_VERSION),
@@ -397,7 +401,7 @@ def load_itf(doc: Any, source: str = "<data>", verify: bool = True) -> Trace:
     try:
         return _load_itf(doc, source, verify)
     except RecursionError:
-        raise _fail(source, "$", "not a trace (nested too deeply)") from None
+        raise TraceError(source, "$", "not a trace (nested too deeply)") from None
 
 
 def _load_itf(doc: Any, source: str, verify: bool) -> Trace:
@@ -405,38 +409,37 @@ def _load_itf(doc: Any, source: str, verify: bool) -> Trace:
     builtin = isinstance(out["target"], str) and out["target"] in profile_names()
     if "digests" not in out:
         if not builtin:
-            raise _fail(
+            raise TraceError(
                 source, "$.states[0].#meta.digest",
                 "no digests, and a user rule's trace cannot be re-executed to compute them",
             )  # fmt: skip
         out["digests"] = _replayed_digests(out, source)
-    trace = decode_trace(out, source, verify)
+    # a built-in profile's trace is re-executed once, below: digests and states
+    trace = decode_trace(out, source, verify and not builtin)
     if not builtin:  # not re-executed: each ITF state must at least be its own digest
         recorded = [out.get("initial_digest"), *out["digests"]]
         for k, expect in enumerate(plain_states):
             try:
                 got_digest = state_digest(state_from_dict(expect, f"$.states[{k}]"))
             except DecodeError as exc:
-                raise _fail(source, exc.path, str(exc).split(": ", 1)[-1]) from None
+                raise TraceError(source, exc.path, str(exc).split(": ", 1)[-1]) from None
             if got_digest != recorded[k]:
-                raise _fail(
+                raise TraceError(
                     source, f"$.states[{k}]",
                     f"its digest is {got_digest}, its #meta says {recorded[k]} (an edited state?)",
                 )  # fmt: skip
     if verify and builtin:
-        model = Model(trace.params, get_profile(trace.target))
-        s = trace.initial
-        for k, expect in enumerate(plain_states):
-            if k:
-                s = model.step(s, trace.actions[k - 1])
+        replayed = verify_digests(trace, get_profile(trace.target))
+        for k, (expect, s) in enumerate(zip(plain_states, replayed, strict=True)):
             got = state_to_dict(s)
             if got != expect:
                 where = _first_difference(expect, got, f"$.states[{k}]")
-                raise _fail(
+                raise TraceError(
                     source,
                     where,
                     f"differs from the model's state {k} (the file's value is not the replay's)",
                 )
+        trace = replace(trace, verified=True)
     return trace
 
 
@@ -451,9 +454,9 @@ def _replayed_digests(out: dict[str, Any], source: str) -> list[str]:
         ]
         return digests_of(Model(params, get_profile(out["target"])), initial, actions)
     except DecodeError as exc:
-        raise _fail(source, exc.path, str(exc).split(": ", 1)[-1]) from None
+        raise TraceError(source, exc.path, str(exc).split(": ", 1)[-1]) from None
     except (MrtmError, TypeError) as exc:
-        raise _fail(source, "$.#meta.mrtm.params", _short(str(exc))) from None
+        raise TraceError(source, "$.#meta.mrtm.params", _short(str(exc))) from None
 
 
 def _first_difference(a: Any, b: Any, path: str) -> str:
