@@ -52,8 +52,15 @@ from .explore import Found
 from .iteration import Env, IterationModel, Scenario, distance_table
 from .monitors import Monitor, Observations
 
+# Every phase but explain: it only annotates a failure's report (which arguments
+# could vary) and re-runs the shrunk example dozens of times to do so, 3-4x the
+# cost of finding and shrinking it (authors' owner_authority: 13 s instead of 3 s).
+# The counterexample is the same either way.
+_PHASES = tuple(p for p in Phase if p is not Phase.explain)
+
 _COMMON: dict[str, Any] = {
     "database": None,
+    "phases": _PHASES,
     "deadline": None,
     "suppress_health_check": list(HealthCheck),
     "report_multiple_bugs": False,
@@ -233,7 +240,7 @@ def search(
             break
         hits.clear()
         try:
-            sched = find(strategy, violates, settings=settings(base, phases=list(Phase)))
+            sched = find(strategy, violates, settings=settings(base, phases=_PHASES))
         except (NoSuchExample, Unsatisfiable):
             break
         except (_OutOfTime, Flaky):

@@ -381,6 +381,20 @@ def _key(profile: Profile, params: Params) -> tuple[Any, ...]:
     return (profile.expiry.expire, profile.merge.merge, params)
 
 
+#: The modification time of every file written to the kernel cache.  numba keys its
+#: machine code on a source file's (mtime, size); a file's name is the hash of its
+#: contents, so one fixed time is exact, and a file rewritten (found changed) keeps
+#: the machine code compiled for it instead of compiling again (10-20 s).
+_STAMP = 1_000_000_000
+
+
+def _write_stamped(path: Path, text: str) -> None:
+    tmp = path.with_suffix(f".{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.utime(tmp, (_STAMP, _STAMP))
+    os.replace(tmp, path)
+
+
 def _load(src: str) -> types.ModuleType:
     """The module of generated source ``src`` (written to the cache, run from memory)."""
     digest = hashlib.sha256(src.encode()).hexdigest()[:20]
@@ -389,15 +403,12 @@ def _load(src: str) -> types.ModuleType:
     if found is not None:
         return found
     path = _writable_dir() / f"{name}.py"
-    # numba keys its cache on the file's modification time: write only on change.
     try:
         same = path.read_text() == src
     except OSError:
         same = False
     if not same:
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(src)
-        os.replace(tmp, path)
+        _write_stamped(path, src)
     module = types.ModuleType(name)
     module.__file__ = str(path)
     exec(compile(src, str(path), "exec"), module.__dict__)  # our own generated source
@@ -455,11 +466,9 @@ def compile_explorer(profile: Profile, params: Params) -> Any:
             # so that a change to statespace.py recompiles the explorer, not the engine
             path = kern.path.with_name(f"{kern.digest}_explore_{_EXPLORER_DIGEST}.py")
             if not path.exists():
-                tmp = path.with_suffix(f".{os.getpid()}.tmp")
-                tmp.write_text(
-                    f"# mrtm.reference_impl.statespace.successors bound to {kern.digest}\n"
+                _write_stamped(
+                    path, f"# mrtm.reference_impl.statespace.successors bound to {kern.digest}\n"
                 )
-                os.replace(tmp, path)
             module = sys.modules[kern.digest]
             found = _EXPLORERS[kern.digest] = _bind_loop(
                 module, path, statespace.successors, "successors"

@@ -284,6 +284,7 @@ def test_pinned_verdicts_lww(small_budgets: None) -> None:
     assert overwritten, (s, post)
 
 
+@pytest.mark.untraced
 def test_pinned_verdicts_cbaa_and_lease_algebra() -> None:
     cbaa = check("cbaa", properties=list(ALGEBRA))
     assert not mismatches(cbaa)

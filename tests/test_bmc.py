@@ -90,6 +90,7 @@ def _replay(model: Model, initial: State, actions, prop: str) -> int | None:
     return run_monitor(Monitor(model, [prop]), initial, actions).get(prop)
 
 
+@pytest.mark.untraced
 def test_printed_double_pick_is_four_steps_and_replays() -> None:
     for n in (2, 3):
         res = bmc(get_profile("printed"), n, 5, ["no_double_pick"], [])
@@ -120,6 +121,7 @@ def test_sound_holds_to_the_depth_and_is_not_vacuous() -> None:
     assert bmc(get_profile("sound"), 2, 5).witnesses["treasure_completed"] == 5
 
 
+@pytest.mark.untraced
 def test_authors_violations_found_by_bmc_replay() -> None:
     """owner_authority with 2 robots; no_stale_resurrection needs a third robot."""
     authors = get_profile("authors")
@@ -138,6 +140,7 @@ def test_authors_violations_found_by_bmc_replay() -> None:
     assert _replay(sound, tr3.initial, tr3.actions, "no_stale_resurrection") is None
 
 
+@pytest.mark.untraced
 def test_expiry_off_never_retires() -> None:
     res = bmc(get_profile("authors"), 3, 4, ["no_stale_resurrection"], ["expiry_happens"],
               params=bmc_params(3, None))  # fmt: skip
@@ -165,6 +168,7 @@ def test_a_rule_z3_cannot_run_is_reported_not_raised() -> None:
     assert all("Z3Exception" in r.error or "cast" in r.error for r in out), [r.error for r in out]
 
 
+@pytest.mark.untraced
 def test_bmc_job_in_process_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
     import multiprocessing
 
@@ -175,6 +179,7 @@ def test_bmc_job_in_process_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
     assert any("no_double_pick" in r.found for r in out)
 
 
+@pytest.mark.untraced
 def test_check_uses_the_bmc_trace_and_it_round_trips(tmp_path) -> None:
     from mrtm.traces.format import load_trace, write_trace
 

@@ -13,6 +13,7 @@ from mrtm.cli import main
 from mrtm.model import Model, get_profile, state_digest
 from mrtm.properties import replay_violation
 from mrtm.properties.check import Counterexample
+from mrtm.traces.corpus import corpus_dir
 from mrtm.traces.format import TraceError, decode_trace, load_trace
 
 
@@ -22,6 +23,7 @@ def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
     return code, out, err
 
 
+@pytest.mark.untraced
 def test_printed_deadlock_table_json_junit_and_trace(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -51,6 +53,7 @@ def test_printed_deadlock_table_json_junit_and_trace(
     assert replay_violation(ce, get_profile("printed")) == trace.step
 
 
+@pytest.mark.untraced
 def test_mismatch_exits_1_with_the_broken_rule(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -111,12 +114,11 @@ def test_user_errors_are_one_line_exit_2(
 
 
 @pytest.fixture(scope="module")
-def good_doc(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    d = tmp_path_factory.mktemp("t")
-    main(["check", "--profile", "printed", "--properties", "no_double_pick", "--budget", "20",
-          "--json", str(d / "r.json"), "--traces", str(d)])  # fmt: skip
-    path = json.loads((d / "r.json").read_text())["verdicts"][0]["trace"]
-    return json.loads(Path(path).read_text())
+def good_doc() -> dict:
+    # the committed trace of `mrtm check --profile printed` (the corpus manifest's
+    # entries pin that a fresh check writes the same counterexample)
+    doc: dict = json.loads((corpus_dir() / "printed-no_double_pick.json").read_text())
+    return doc
 
 
 @pytest.mark.parametrize(

@@ -142,6 +142,7 @@ def test_ctrl_c_keeps_finished_trials_and_a_rerun_resumes(tmp_path: Path) -> Non
     assert all(json.loads(line) for line in lines) and len(lines) >= len(kept)
 
 
+@pytest.mark.untraced
 def test_ctrl_c_stops_compare_without_waiting_for_its_queue() -> None:
     # compare's pool was closed, not terminated, on the way out: a Ctrl-C sent to mrtm
     # alone (kill -INT, an IDE's stop button) waited for every queued trial
@@ -617,6 +618,7 @@ def test_a_sample_in_subprocesses(argv: list[str]) -> None:
     assert p.stderr.count("\n") == 1 and "Traceback" not in p.stderr, p.stderr
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "argv, code, needle",
     [

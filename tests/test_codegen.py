@@ -74,6 +74,7 @@ def _expire_on_truthiness(ops, r: Receipt, now, threshold) -> Receipt:
     return ops.ite(fire, Receipt(0, -1, r.robot_id, -1, r.timestamp, 0, -0.0), r)
 
 
+@pytest.mark.untraced
 def test_a_rule_with_numeric_conditions_compiles_to_the_same_bits() -> None:
     rule = Profile(
         "truthy",

@@ -70,6 +70,7 @@ def _run(env: dict[str, str]) -> dict[str, object]:
     return json.loads(proc.stdout)  # type: ignore[no-any-return]
 
 
+@pytest.mark.untraced
 def test_same_bits_with_numpys_cpu_features_restricted_and_unrestricted() -> None:
     # unmeasured: the outer run measures these modules already
     free = _run(_unmeasured(dict(os.environ)))
@@ -80,6 +81,7 @@ def test_same_bits_with_numpys_cpu_features_restricted_and_unrestricted() -> Non
         assert free[profile] == restricted[profile]
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "marks",
     # the engine tests of the default run; the slow run adds their full-length forms

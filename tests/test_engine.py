@@ -174,6 +174,7 @@ def test_engine_equals_model_generated_many(profile, n, t, rng, exp, seed):
     _generated(profile, n, t, rng, exp, seed)
 
 
+@pytest.mark.untraced
 def test_engine_equals_model_with_imposed_link_schedule():
     schedule = [[(0, 1), (2, 3)]] * 100 + [[]] * 200 + [[(0, 1), (1, 2), (2, 3), (3, 4)]]
     # 350 iterations: every row of the schedule, then its last row held past its end
@@ -220,6 +221,7 @@ def test_a_receipt_about_another_robot_is_reported():
         kernels.generate(rule, SimConfig(rule=rule, profile="cross").params)
 
 
+@pytest.mark.untraced
 def test_generated_source_is_deterministic_and_shared_by_pairs_when_the_rule_ignores_them():
     params = SimConfig(profile="authors").params
     a = kernels.generate(PROFILES["authors"], params)

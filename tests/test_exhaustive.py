@@ -82,6 +82,7 @@ def test_the_time_abstraction_is_exact_on_every_reachable_state(profile, name, d
     assert compared > 100
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "profile",
     # lww's pair space is the largest (11 s alone, 30 s under coverage): the slow run's
@@ -122,6 +123,7 @@ def test_the_step_memos_change_nothing_but_time(monkeypatch):
     assert on[4] > 0 and off[4] == 0
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize("profile, expiration", [("printed", "default"), ("authors", None)])
 def test_a_permanent_deadlock_is_a_lasso_that_replays_and_exports(
     tmp_path, capsys, profile, expiration

@@ -148,6 +148,7 @@ def test_manifest_keys_name_the_expiration() -> None:
 # ------------------------------------------------------------------ witnesses
 
 
+@pytest.mark.untraced
 def test_witnesses_checked_on_their_own_are_searched_for() -> None:
     report = check("sound", properties=["pick_conflict", "expiry_happens"])
     for v in report.verdicts:
@@ -235,6 +236,7 @@ def test_a_counterexample_only_hypothesis_reaches_is_reported(
 # ------------------------------------------------------------ algebra verdicts
 
 
+@pytest.mark.untraced
 def test_a_reachable_idempotence_violation_is_found_by_the_search() -> None:
     restamp = _profile("restamp", merge=_restamp)
     v = check(restamp, properties=["merge_idempotent"]).verdict("merge_idempotent")

@@ -59,6 +59,7 @@ def test_bad_link_schedule_file(tmp_path, capsys):
     assert main(["simulate", "--iterations", "5", "--links", str(tmp_path / "missing.json")]) == 2
 
 
+@pytest.mark.untraced
 def test_simulate_prints_metrics_json_and_renders(tmp_path):
     out = mrtm(
         "simulate",

@@ -196,6 +196,7 @@ def _typed_expiry(ops, r, now, threshold):
     return dataclasses.replace(r, distance=r.timestamp)
 
 
+@pytest.mark.untraced
 def test_bools_and_ints_are_stored_as_python_reads_them():
     rule = _expiry("typed", _typed_expiry)
     config = SimConfig(rule=rule, profile="typed", expiration=10, iterations=400, seed=4)

@@ -174,6 +174,7 @@ CORPUS = [
 ]
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize("mode", MODES)
 @pytest.mark.parametrize("name", CORPUS)
 def test_corpus_traces_shrink_to_protocol_runs(name: str, mode: str) -> None:
@@ -185,6 +186,7 @@ def test_corpus_traces_shrink_to_protocol_runs(name: str, mode: str) -> None:
         assert len(res.trace.actions) <= 40 < 600 < len(source.actions)
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "name, seed, silence, quiet, all_shorter",
     [

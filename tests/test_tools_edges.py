@@ -122,6 +122,7 @@ def test_compare_rules_refuses_bad_arguments_before_any_work(
     assert str(err.value) == message
 
 
+@pytest.mark.untraced
 def test_a_verdicts_only_comparison_has_no_metrics() -> None:
     comp = compare_rules(
         "sound", "cbaa", properties=["merge_commutative"], run_metrics=False
@@ -136,6 +137,7 @@ def test_a_verdicts_only_comparison_has_no_metrics() -> None:
     assert set(doc["reports"]) == {"sound", "cbaa"}
 
 
+@pytest.mark.untraced
 def test_cli_compare_without_outputs_prints_only_the_table(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -150,6 +152,7 @@ def test_cli_compare_without_outputs_prints_only_the_table(
     assert list(tmp_path.iterdir()) == []  # no trace or JSON unless asked
 
 
+@pytest.mark.untraced
 def test_cli_compare_verdicts_only_writes_json(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -39,6 +39,7 @@ def test_every_violation_of_the_built_in_profiles_is_in_the_corpus() -> None:
     assert all(u["why"] for u in manifest["untraceable"])
 
 
+@pytest.mark.untraced
 def test_cross_entries_pin_the_fixes() -> None:
     """Every cross entry replays under a profile the manifest says holds the property."""
     expected = load_manifest()

@@ -49,6 +49,7 @@ def round_trip(path: Path, tmp: Path, capsys: pytest.CaptureFixture[str]) -> Non
         assert itf["states"][trace.step + 1]["#meta"].get("violation") is True
 
 
+@pytest.mark.untraced
 def test_every_trace_check_writes_round_trips(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -64,6 +65,7 @@ def test_every_trace_check_writes_round_trips(
         round_trip(Path(path), tmp_path, capsys)
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize("name", sorted(p.name for p in corpus_dir().glob("*.json")
                                         if p.name != "manifest.json"))  # fmt: skip
 def test_corpus_traces_round_trip(
@@ -72,6 +74,7 @@ def test_corpus_traces_round_trip(
     round_trip(corpus_dir() / name, tmp_path, capsys)
 
 
+@pytest.mark.untraced
 def test_traces_re_expand_to_themselves() -> None:
     """The environment of every corpus trace (check traces and the simulated run alike),
     re-expanded through the iteration's turn order, gives the same small steps."""
@@ -191,6 +194,7 @@ def test_divergence_is_typed_one_line_exit_1(
     assert err.recorded in line and err.replayed in line
 
 
+@pytest.mark.untraced
 def test_user_rule_trace_needs_the_rule_named(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -58,6 +58,7 @@ def padded(name: str, seed: int, extra: int = 25) -> Trace:
             return with_actions(trace, profile, acts[: at + 1], at)
 
 
+@pytest.mark.untraced
 @pytest.mark.parametrize(
     "name, seed",
     [("printed-no_permanent_deadlock.json", 4), ("printed-no_double_pick.json", 4),
@@ -90,6 +91,7 @@ def test_padded_traces_shrink_back(
         assert first_violation(mon, states, acts, small.property) is None, atom
 
 
+@pytest.mark.untraced
 def test_mode_all_goes_on_until_no_iteration_or_choice_can_go() -> None:
     """``all`` repeats ``fair``'s passes, iterations and choices together, until a round
     removes nothing: here it gets below ``fair``, and the result is still a protocol
@@ -125,6 +127,7 @@ def test_mode_all_drops_actions_that_are_no_longer_enabled() -> None:
             assert (min(a.robot, a.peer), max(a.robot, a.peer)) in links
 
 
+@pytest.mark.untraced
 def test_the_long_simulator_run_in_the_corpus_shrinks() -> None:
     long = load_trace(corpus_dir() / "printed-no_permanent_deadlock-sim-run.json")
     res = shrink(long)

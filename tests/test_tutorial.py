@@ -123,6 +123,7 @@ def test_every_figure_is_made_by_the_project_and_committed() -> None:
         assert w > 300 and h > 200
 
 
+@pytest.mark.untraced
 def test_the_quick_figures_regenerate(tmp_path: Path) -> None:
     quick = sorted(set(FIGURES) - SLOW)
     for path in make_figures(tmp_path, quick):
