@@ -61,10 +61,13 @@ def build_parser() -> argparse.ArgumentParser:
 EXIT_INTERNAL = 70
 
 
-def main(argv: Sequence[str] | None = None) -> int:
+def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | None = None) -> int:
+    """Run one ``mrtm`` command; returns its exit code.  ``parser``: one made by
+    :func:`build_parser` to reuse (a program that runs many commands in one process
+    saves the ~10 ms of building it each time); parsing never changes it."""
     guard_interrupts()
     try:  # a Ctrl-C while the commands load (seconds on a slow machine) is a stop too
-        parser = build_parser()
+        parser = parser or build_parser()
         args = parser.parse_args(argv)
     except SystemExit as exc:  # --help, --version and usage errors
         return int(exc.code or 0) if not isinstance(exc.code, str) else EXIT_USAGE

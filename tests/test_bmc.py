@@ -168,7 +168,6 @@ def test_a_rule_z3_cannot_run_is_reported_not_raised() -> None:
     assert all("Z3Exception" in r.error or "cast" in r.error for r in out), [r.error for r in out]
 
 
-@pytest.mark.untraced
 def test_bmc_job_in_process_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
     import multiprocessing
 
@@ -179,7 +178,6 @@ def test_bmc_job_in_process_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
     assert any("no_double_pick" in r.found for r in out)
 
 
-@pytest.mark.untraced
 def test_check_uses_the_bmc_trace_and_it_round_trips(tmp_path) -> None:
     from mrtm.traces.format import load_trace, write_trace
 

@@ -23,7 +23,6 @@ def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
     return code, out, err
 
 
-@pytest.mark.untraced
 def test_printed_deadlock_table_json_junit_and_trace(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -53,7 +52,6 @@ def test_printed_deadlock_table_json_junit_and_trace(
     assert replay_violation(ce, get_profile("printed")) == trace.step
 
 
-@pytest.mark.untraced
 def test_mismatch_exits_1_with_the_broken_rule(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -27,7 +27,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mrtm.cli import main
+from mrtm.cli import build_parser, main
 from mrtm.model.outputs import dumps, strict
 from mrtm.reference_impl.experiments import _claim
 
@@ -568,6 +568,7 @@ def test_the_fuzzer_runs_every_subcommand_in_process(
     seen: set[str] = set()
     COUNT["in_process"] = 0
     tick = traced_cases(TRACED)  # coverage sees the first ones; all are run
+    parser = build_parser()  # built once: 10 ms a case, half of the fuzzer's time
 
     @settings(
         max_examples=cases,
@@ -580,7 +581,7 @@ def test_the_fuzzer_runs_every_subcommand_in_process(
     def one(argv: list[str]) -> None:
         tick()
         t = time.perf_counter()
-        code = main(argv)
+        code = main(argv, parser)
         cap = capsys.readouterr()
         COUNT["in_process"] += 1
         seen.add(argv[0])

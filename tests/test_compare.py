@@ -20,7 +20,6 @@ from mrtm.reference_impl.sim import METRICS, simulate_model
 from mrtm.tools.compare import compare_rules
 
 
-@pytest.mark.untraced
 def test_verdicts_side_by_side_and_the_same_seeds() -> None:
     comp = compare_rules(
         "sound", "authors", trials=2, iterations=150, experiments=[1, 3],
@@ -56,7 +55,6 @@ def test_a_user_rule_runs_in_the_engine_and_equals_the_model_simulator() -> None
     assert comp.a.trials[(5, 0)] == simulate_model(config).metrics == simulate_fast(config).metrics
 
 
-@pytest.mark.untraced
 def test_a_config_with_a_rule_validates_and_runs_that_rule() -> None:
     with pytest.raises(ConfigError, match="rule must be"):
         SimConfig(profile="x", rule="sound")  # type: ignore[arg-type]
@@ -72,7 +70,6 @@ def test_a_config_with_a_rule_validates_and_runs_that_rule() -> None:
     assert config.to_dict()["profile"] == "sound" and "rule" not in config.to_dict()
 
 
-@pytest.mark.untraced
 def test_cli_compare_prints_and_writes_json(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -354,8 +354,9 @@ def test_hypothesis_keeps_the_last_hit_when_the_budget_runs_out(
     monkeypatch.setattr(hyp, "time", _CountingClock())
     killer = _profile("killer", merge=_kill)
     hp, thr = hypothesis_params()
-    res = search(killer, hp, ["no_death"], "ci", deadline=5.0)
-    assert res.exhausted_budget
+    # readings: the start, then one per example; the third example (a shrink) is cut
+    res = search(killer, hp, ["no_death"], "ci", deadline=4.0)
+    assert res.exhausted_budget and res.examples == 3
     f = res.found["no_death"]
     assert isinstance(f.actions[f.step], Exchange)
     first = run_monitor(Monitor(Model(hp, killer), ["no_death"]), f.initial, f.actions)

@@ -108,7 +108,6 @@ def test_same_verdicts_and_traces_as_mrtm_check(tmp_path: Path, capsys, small_bu
         assert replay_violation(ce, farther_keeps) == trace.step
 
 
-@pytest.mark.untraced
 def test_expectations_parse_and_override(small_budgets: None) -> None:
     assert parse_expectations(["no_death=violated"]) == {"no_death": "violated"}
     from mrtm.model import ConfigError, UnknownNameError
@@ -164,7 +163,6 @@ def test_broken_rule_fails_in_the_plugin_and_the_suite(user_repo: Path) -> None:
     assert cases["merge_commutative"].find("failure") is None
 
 
-@pytest.mark.untraced
 def test_sound_passes_and_a_known_bug_can_be_pinned(user_repo: Path) -> None:
     # the plugin's mechanics, on two properties z3 decides (4 s; with no_double_pick,
     # whose searches test_broken_rule_fails_in_the_plugin_and_the_suite runs in the
@@ -188,7 +186,6 @@ def test_sound_passes_and_a_known_bug_can_be_pinned(user_repo: Path) -> None:
     assert (user_repo / "traces-out" / "myrules_broken-closest_keeps.json").exists()
 
 
-@pytest.mark.untraced
 def test_plugin_usage_errors_are_one_line(user_repo: Path) -> None:
     proc = _pytest(user_repo, "--mrtm-rule", "myrules:nope")
     assert proc.returncode == 4  # pytest's usage error

@@ -122,7 +122,6 @@ def test_compare_rules_refuses_bad_arguments_before_any_work(
     assert str(err.value) == message
 
 
-@pytest.mark.untraced
 def test_a_verdicts_only_comparison_has_no_metrics() -> None:
     comp = compare_rules(
         "sound", "cbaa", properties=["merge_commutative"], run_metrics=False

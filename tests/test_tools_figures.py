@@ -67,7 +67,6 @@ def short_trials(monkeypatch: pytest.MonkeyPatch) -> list[tuple[list[int], int, 
 # ------------------------------------------------------------- chapter 3
 
 
-@pytest.mark.untraced
 def test_the_deadlock_trace_is_printed_s_deadlock_and_replays() -> None:
     from mrtm.traces.replay import replay
 

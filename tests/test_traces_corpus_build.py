@@ -97,7 +97,6 @@ def _without_version(path: Path) -> dict[str, Any]:
     return doc
 
 
-@pytest.mark.untraced
 def test_rebuild_gives_back_the_committed_traces_and_entries(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -29,7 +29,6 @@ def run(capsys: pytest.CaptureFixture[str], *argv: object) -> tuple[int, str, st
     return code, out, err
 
 
-@pytest.mark.untraced
 @pytest.mark.parametrize("schedule", [None, [[(0, 1)], [], [(1, 2), (0, 2)]]])
 def test_observing_a_run_does_not_change_it(schedule: list | None) -> None:
     config = SimConfig(profile="authors", n_robots=3, n_treasures=2, iterations=300, seed=7)
@@ -51,7 +50,6 @@ def test_simulator_silences_and_stops() -> None:
     assert (0, 1) in got.links[4]
 
 
-@pytest.mark.untraced
 def test_printed_deadlock_replays_in_the_simulator(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -96,7 +94,6 @@ def test_timeline_data_of_a_sim_replay() -> None:
     assert tl["wrong"][vx].tolist() == [False, True]  # robot 1 is wrong about robot 0
 
 
-@pytest.mark.untraced
 def test_gifs_of_both_worlds(tmp_path: Path) -> None:
     trace = load_trace(DEADLOCK)
     for rep, name in ((replay_sim(trace), "sim.gif"), (replay(trace), "model.gif")):

@@ -22,6 +22,7 @@ caller supplies the rule.
 from __future__ import annotations
 
 import builtins
+import hashlib
 import json
 import math
 import re
@@ -303,7 +304,19 @@ def load_trace(path: str | Path, verify: bool = True) -> Trace:
 
     if is_itf(doc):
         return load_itf(doc, source, verify)
-    return decode_trace(doc, source, verify)
+    key = hashlib.sha256(text.encode()).digest()
+    trace = decode_trace(doc, source, verify, schema_checked=key in _SCHEMA_VALID)
+    if len(_SCHEMA_VALID) >= 4096:
+        _SCHEMA_VALID.clear()
+    _SCHEMA_VALID.add(key)
+    return trace
+
+
+#: Digests of the file texts that passed the schema in this process.  Validating a
+#: long trace takes jsonschema ~0.5 s (611 actions, each tried against every action
+#: type), and the same file is often loaded again (replayed, shrunk, compared); the
+#: same text always gets the same answer, and the checks after the schema still run.
+_SCHEMA_VALID: set[bytes] = set()
 
 
 def _doc_order(doc: Any, path: Sequence[Any]) -> tuple[int, ...]:
@@ -343,8 +356,11 @@ def _schema_error(doc: Any, source: str) -> TraceError | None:
     return TraceError(source, json_path(path), _short(message))
 
 
-def decode_trace(doc: Any, source: str = "<data>", verify: bool = True) -> Trace:
-    """Validate and decode an already parsed document (see :func:`load_trace`)."""
+def decode_trace(
+    doc: Any, source: str = "<data>", verify: bool = True, schema_checked: bool = False
+) -> Trace:
+    """Validate and decode an already parsed document (see :func:`load_trace`).
+    ``schema_checked``: the document is known to pass the schema (skips that check)."""
     if (
         isinstance(doc, dict)
         and "format_version" in doc
@@ -356,7 +372,7 @@ def decode_trace(doc: Any, source: str = "<data>", verify: bool = True) -> Trace
             f"format version {_short(repr(doc['format_version']), 40)} is not supported "
             f"(this mrtm reads {FORMAT_VERSION})",
         )
-    bad = _schema_error(doc, source)
+    bad = None if schema_checked else _schema_error(doc, source)
     if bad is not None:
         raise bad
     try:
