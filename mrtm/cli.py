@@ -123,7 +123,6 @@ def _stopped(name: str) -> int:
     return stopped(name)
 
 
-
 def _user_frame(exc: BaseException) -> str | None:
     """``file:line`` of the innermost frame of ``exc`` in a user's rule module (one
     ``--rule`` imported), if the exception came from there."""

@@ -429,7 +429,9 @@ def decode_trace(
     )
     if trace.loop is not None and trace.loop >= len(actions):
         raise TraceError(
-            source, "$.violation.loop", f"loop {trace.loop} but the trace has {len(actions)} actions"
+            source,
+            "$.violation.loop",
+            f"loop {trace.loop} but the trace has {len(actions)} actions",
         )
     initial_digest = doc.get("initial_digest")
     if initial_digest is not None and initial_digest != state_digest(initial):
