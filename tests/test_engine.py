@@ -8,8 +8,10 @@ every built-in profile, every alternative and users' rules.
 
 import json
 import os
+import shutil
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -237,11 +239,26 @@ def test_generated_source_is_deterministic_and_shared_by_pairs_when_the_rule_ign
     )
 
 
+def _warm_cache(config: SimConfig, dest: Path) -> list[Path]:
+    """The two generated modules of ``config``'s run and their machine code, copied from
+    this process's kernel cache into ``dest``: a process using ``dest`` loads them
+    instead of compiling them (16 s).  Returns the copied modules."""
+    kern = kernels.compile_profile(config.protocol, config.params)
+    modules = sorted({kern.path, Path(kern.turn.py_func.__globals__["__file__"])})
+    (dest / "__pycache__").mkdir(parents=True)
+    for f in modules:
+        shutil.copy2(f, dest / f.name)
+        for c in sorted((f.parent / "__pycache__").glob(f"{f.stem}.*")):
+            shutil.copy2(c, dest / "__pycache__" / c.name)
+    return [dest / f.name for f in modules]
+
+
 @pytest.mark.untraced
 def test_the_cached_module_is_never_read_back(tmp_path):
     # Whatever is in the cache file, the engine runs the source generated from model/:
     # a tampered file is rewritten, and the results are right.
     env = {**os.environ, "MRTM_CACHE_DIR": str(tmp_path)}
+    files = _warm_cache(SimConfig(profile="lww", iterations=400, seed=4), tmp_path / "kernels")
     code = (
         "import json;from mrtm.reference_impl.fast import simulate_fast;"
         "from mrtm.reference_impl.config import SimConfig;"
@@ -250,8 +267,8 @@ def test_the_cached_module_is_never_read_back(tmp_path):
     )
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert first.returncode == 0, first.stderr
-    files = sorted((tmp_path / "kernels").glob("mrtm_kernels_*.py"))
-    assert len(files) == 2  # the rule's steps and the rule-independent ones
+    # the run's modules are these two: the rule's steps and the rule-independent ones
+    assert sorted((tmp_path / "kernels").glob("mrtm_kernels_*.py")) == files
     originals = [f.read_text() for f in files]
     for f in files:
         f.write_text("raise SystemExit('tampered file executed')\n")
