@@ -164,3 +164,26 @@ def test_loader_rejects_random_documents_cleanly(junk: object) -> None:
 def test_good_document_round_trips(good_doc: dict) -> None:
     t = decode_trace(good_doc, "good.json")
     assert t.property == "no_double_pick" and len(t.actions) == len(t.digests)
+
+
+def test_a_bad_action_among_repeated_ones_is_named_by_its_index(tmp_path: Path) -> None:
+    """The schema is checked on each distinct action once (format._distinct_actions):
+    a long run stays valid exactly when it was, and a bad action is still named by
+    its own index, not by that of an equal action before it."""
+    doc = json.loads((corpus_dir() / "printed-no_permanent_deadlock-sim-run.json").read_text())
+    seen: dict[str, int] = {}
+    repeated = [
+        i for i, a in enumerate(doc["actions"])
+        if seen.setdefault(json.dumps(a, sort_keys=True), i) != i and "robot" in a
+    ]  # fmt: skip
+    assert len(repeated) > 100  # the run repeats most of its actions
+    good = tmp_path / "good.json"
+    good.write_text(json.dumps(doc))
+    assert load_trace(good, verify=False).actions
+    last = repeated[-1]
+    doc["actions"][last]["robot"] = -1
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(TraceError) as exc:
+        load_trace(bad, verify=False)
+    assert exc.value.field.startswith(f"$.actions[{last}]"), str(exc.value)

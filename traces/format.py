@@ -335,8 +335,24 @@ def _doc_order(doc: Any, path: Sequence[Any]) -> tuple[int, ...]:
     return tuple(out)
 
 
+def _distinct_actions(doc: Any) -> Any:
+    """``doc`` with each distinct action once: the schema checks every action on its
+    own against every action type, so this document passes exactly when ``doc``
+    does, in a fraction of the time (a long run repeats a few dozen actions)."""
+    actions = doc.get("actions") if isinstance(doc, dict) else None
+    if not isinstance(actions, list) or len(actions) < 2:
+        return doc
+    distinct: dict[str, Any] = {}
+    for a in actions:
+        distinct.setdefault(json.dumps(a, sort_keys=True), a)
+    return {**doc, "actions": list(distinct.values())}
+
+
 def _schema_error(doc: Any, source: str) -> TraceError | None:
-    errors = list(_validator().iter_errors(doc))
+    validator = _validator()
+    if validator.is_valid(_distinct_actions(doc)):
+        return None
+    errors = list(validator.iter_errors(doc))  # the slow walk only to name the error
     if not errors:
         return None
     err = min(errors, key=lambda e: (_doc_order(doc, list(e.absolute_path)), len(e.path)))
