@@ -52,10 +52,11 @@ from .explore import Found
 from .iteration import Env, IterationModel, Scenario, distance_table
 from .monitors import Monitor, Observations
 
-# Every phase but explain: it only annotates a failure's report (which arguments
-# could vary) and re-runs the shrunk example dozens of times to do so, 3-4x the
-# cost of finding and shrinking it (authors' owner_authority: 13 s instead of 3 s).
-# The counterexample is the same either way.
+# Every phase but explain: it annotates a failure's report (which arguments could
+# vary) and re-runs the shrunk example dozens of times to do so, 3-4x the cost of
+# finding and shrinking it (authors' owner_authority: 13 s instead of 5 s).  It
+# could adopt a smaller failing example it meets; on every search mrtm pins it
+# found none (the same counterexamples with and without it).
 _PHASES = tuple(p for p in Phase if p is not Phase.explain)
 
 _COMMON: dict[str, Any] = {
@@ -240,7 +241,7 @@ def search(
             break
         hits.clear()
         try:
-            sched = find(strategy, violates, settings=settings(base, phases=_PHASES))
+            sched = find(strategy, violates, settings=base)
         except (NoSuchExample, Unsatisfiable):
             break
         except (_OutOfTime, Flaky):

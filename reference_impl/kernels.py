@@ -196,17 +196,23 @@ def _heartbeat_body(n: int, i: int) -> Program:
     return program(g, _store_receipt(g, "hi", i, fresh, "the heartbeat"))
 
 
-def _source_digest(*modules: Any) -> str:
+def _source_digest(*sources: Any) -> str:
+    """Digest of the files of ``sources`` (modules or paths), in order."""
     h = hashlib.sha256()
-    for mod in modules:
-        h.update(Path(str(mod.__file__)).read_bytes())
+    for src in sources:
+        path = src if isinstance(src, Path) else Path(str(src.__file__))
+        h.update(path.name.encode() + b"\0" + path.read_bytes())
     return h.hexdigest()
 
 
 def _import_time_digests() -> tuple[str, str]:
     from mrtm.model import codegen
 
-    return _source_digest(codegen, llvmgen, engine, physics)[:16], _source_digest(statespace)[:12]
+    # every module of model/ too: the compiled loops freeze what they read from it
+    # (connectivity.linked, the task and place constants) into their machine code
+    model = sorted(Path(str(codegen.__file__)).parent.glob("*.py"))
+    code = _source_digest(llvmgen, engine, physics, *model)
+    return code[:16], _source_digest(statespace, *model)[:12]
 
 
 # Read when the modules are imported, not when a kernel is first compiled: a source
@@ -383,16 +389,23 @@ def _key(profile: Profile, params: Params) -> tuple[Any, ...]:
 
 #: The modification time of every file written to the kernel cache.  numba keys its
 #: machine code on a source file's (mtime, size); a file's name is the hash of its
-#: contents, so one fixed time is exact, and a file rewritten (found changed) keeps
-#: the machine code compiled for it instead of compiling again (10-20 s).
+#: contents (and of the code it is compiled with, see _fingerprint), so a fixed time
+#: adds no staleness, and a file rewritten (found changed) keeps the machine code
+#: compiled for it instead of compiling again (10-20 s).
 _STAMP = 1_000_000_000
 
 
 def _write_stamped(path: Path, text: str) -> None:
-    tmp = path.with_suffix(f".{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.utime(tmp, (_STAMP, _STAMP))
-    os.replace(tmp, path)
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
+    tmp = Path(name)
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.utime(tmp, (_STAMP, _STAMP))
+        os.replace(tmp, path)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
 
 
 def _load(src: str) -> types.ModuleType:

@@ -14,7 +14,7 @@ from mrtm.model import Model, get_profile, state_digest
 from mrtm.properties import replay_violation
 from mrtm.properties.check import Counterexample
 from mrtm.traces.corpus import corpus_dir
-from mrtm.traces.format import TraceError, decode_trace, load_trace
+from mrtm.traces.format import TraceError, _schema_error, decode_trace, load_trace
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, str]:
@@ -177,11 +177,13 @@ def test_a_bad_action_among_repeated_ones_is_named_by_its_index(tmp_path: Path) 
         if seen.setdefault(json.dumps(a, sort_keys=True), i) != i and "robot" in a
     ]  # fmt: skip
     assert len(repeated) > 100  # the run repeats most of its actions
-    good = tmp_path / "good.json"
-    good.write_text(json.dumps(doc))
-    assert load_trace(good, verify=False).actions
+    assert _schema_error(doc, "good.json") is None
     last = repeated[-1]
     doc["actions"][last]["robot"] = -1
+    # the schema itself must say so (the decoder would also refuse the robot id)
+    err = _schema_error(doc, "bad.json")
+    assert err is not None and err.field == f"$.actions[{last}].robot", err
+    assert "minimum" in str(err)
     bad = tmp_path / "bad.json"
     bad.write_text(json.dumps(doc))
     with pytest.raises(TraceError) as exc:

@@ -343,8 +343,11 @@ def _distinct_actions(doc: Any) -> Any:
     if not isinstance(actions, list) or len(actions) < 2:
         return doc
     distinct: dict[str, Any] = {}
-    for a in actions:
-        distinct.setdefault(json.dumps(a, sort_keys=True), a)
+    try:
+        for a in actions:
+            distinct.setdefault(json.dumps(a, sort_keys=True), a)
+    except (TypeError, ValueError):  # not plain JSON (a caller's own objects): no shortcut
+        return doc
     return {**doc, "actions": list(distinct.values())}
 
 
