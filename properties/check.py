@@ -60,7 +60,6 @@ from .monitors import Monitor, Observations, consistency_bound, deadlock_bound, 
 VerdictName = Literal["holds", "violated", "unknown", "vacuous"]
 
 
-
 # ------------------------------------------------------------------------ data
 
 

@@ -53,7 +53,10 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--experiments", default="all", help="comma-separated numbers 1..6 or 'all'")
     p.add_argument(
-        "--trials", type=trials, default=PAPER_TRIALS, help=f"trials per experiment ({PAPER_TRIALS})"
+        "--trials",
+        type=trials,
+        default=PAPER_TRIALS,
+        help=f"trials per experiment ({PAPER_TRIALS})",
     )
     p.add_argument(
         "--iterations", type=iterations, default=PAPER_ITERATIONS, help="iterations per trial"

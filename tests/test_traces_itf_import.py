@@ -23,11 +23,17 @@ from mrtm.traces.itf import is_itf, itf_document, load_itf, to_itf
 CORPUS = sorted(p.name for p in corpus_dir().glob("*.json") if p.name != "manifest.json")
 
 
+def _copy(x: Any) -> Any:
+    """A deep copy of a JSON value, 5x faster than copy.deepcopy (which took half of
+    the fuzzer's time): every value here is JSON, floats included (repr round trips)."""
+    return json.loads(json.dumps(x))
+
+
 def exported(name: str) -> dict[str, Any]:
     """The ITF document of a corpus trace, through JSON text as a file would carry it."""
     trace = load_trace(corpus_dir() / name)
     doc = to_itf(trace, verify_digests(trace, get_profile(trace.target)))
-    return json.loads(json.dumps(doc))
+    return _copy(doc)
 
 
 @pytest.mark.untraced
@@ -172,12 +178,6 @@ JUNK = st.one_of(
 )  # fmt: skip
 
 
-def _copy(x: Any) -> Any:
-    """A deep copy of a JSON value, 5x faster than copy.deepcopy (which took half of
-    the fuzzer's time): every value here is JSON, floats included (repr round trips)."""
-    return json.loads(json.dumps(x))
-
-
 def _paths(x: Any, path: tuple[Any, ...] = ()) -> list[tuple[Any, ...]]:
     out = [path]
     if isinstance(x, dict):
@@ -250,7 +250,7 @@ def test_sets_are_ordered_by_value_as_the_model_orders_them() -> None:
            "actions": [{"type": "SetLinks", "links": [[0, 2], [0, 10]]}, {"type": "Tick"}],
            "digests": digests_of(m, s0, acts)}  # fmt: skip
     trace = decode_trace(doc, "x")
-    itf = json.loads(json.dumps(to_itf(trace, verify_digests(trace, get_profile("lww")))))
+    itf = _copy(to_itf(trace, verify_digests(trace, get_profile("lww"))))
     assert load_itf(itf, "x") == trace
 
 
