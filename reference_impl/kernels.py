@@ -236,6 +236,7 @@ def generate_world(params: Params) -> str:
     """The source of the module of the rule-independent steps (turn, heartbeat) for
     ``params``: shared by every rule run with those parameters."""
     n = params.n_robots
+    progs = world_programs(params)
     parts = [
         f"# mrtm kernels (generator {GENERATOR_VERSION}, {_fingerprint()}): the task state "
         f"machine and heartbeat, {n} robots. Generated from mrtm.model; do not edit.",
@@ -244,15 +245,10 @@ def generate_world(params: Params) -> str:
             "turn",
             "I, D, E, C, A, R, hi, now, travelled",
             ("hi",),
-            [((i,), _turn_body(params, n, i)) for i in range(n)],
+            progs["turn"],
             ("before", "after", "target"),
-        ),
-        _step(
-            "heartbeat",
-            "I, D, hi, now, distance",
-            ("hi",),
-            [((i,), _heartbeat_body(n, i)) for i in range(n)],
-        ),
+        ),  # fmt: skip
+        _step("heartbeat", "I, D, hi, now, distance", ("hi",), progs["heartbeat"]),
     ]
     return "\n\n".join(parts) + "\n"
 
@@ -270,26 +266,47 @@ def generate(profile: Profile, params: Params, world: str = "") -> str:
         If a rule uses a construct the trace cannot follow.
     """
     n = params.n_robots
+    progs = rule_programs(profile, n)
     parts = [
         # No rule name here: two rules with the same definition share one module.
         f"# mrtm kernels (generator {GENERATOR_VERSION}, {_fingerprint()}): expiry and "
         f"merge, {n} robots, with {world or 'no world module'}. Generated from mrtm.model; "
         "do not edit.",
         _HEADER,
-        _step(
-            "expire",
-            "I, D, h, now, threshold",
-            ("h",),
-            [((h,), _expire_body(profile, n, h)) for h in range(n)],
-        ),
-        _step(
-            "merge",
-            "I, D, A, hi, hj, now",
-            ("hi", "hj"),
-            [((i, j), _merge_body(profile, n, i, j)) for i in range(n) for j in range(n) if i != j],
-        ),
+        _step("expire", "I, D, h, now, threshold", ("h",), progs["expire"]),
+        _step("merge", "I, D, A, hi, hj, now", ("hi", "hj"), progs["merge"]),
     ]
     return "\n\n".join(parts) + "\n"
+
+
+Cases = list[tuple[tuple[int, ...], Program]]
+
+
+def rule_programs(profile: Profile, n: int) -> dict[str, Cases]:
+    """The traced rule steps for ``n`` robots: ``expire`` per holder ``(h,)``, ``merge``
+    per ordered pair ``(i, j)``; inputs and targets name the engine's arrays."""
+    return {
+        "expire": [((h,), _expire_body(profile, n, h)) for h in range(n)],
+        "merge": [
+            ((i, j), _merge_body(profile, n, i, j)) for i in range(n) for j in range(n) if i != j
+        ],  # fmt: skip
+    }
+
+
+def world_programs(params: Params) -> dict[str, Cases]:
+    """The traced rule-independent steps: ``turn`` and ``heartbeat`` per robot ``(i,)``."""
+    n = params.n_robots
+    return {
+        "turn": [((i,), _turn_body(params, n, i)) for i in range(n)],
+        "heartbeat": [((i,), _heartbeat_body(n, i)) for i in range(n)],
+    }
+
+
+def traced_programs(profile: Profile, params: Params) -> dict[str, Cases]:
+    """Every step of one iteration as traced programs (what the kernels compile): for
+    another backend of the same definitions, such as the Promela export."""
+    params = _traced_params(params)
+    return {**rule_programs(profile, params.n_robots), **world_programs(params)}
 
 
 # ------------------------------------------------------------ loading, caching

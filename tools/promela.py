@@ -1,0 +1,451 @@
+"""Promela export of a standard state space, for SPIN as an independent oracle.
+
+The model is generated from the rules' one definition: the programs
+:mod:`mrtm.reference_impl.kernels` traces from :mod:`mrtm.model.machine` (Check
+Expiration, the exchange, drain and Act, the heartbeat) are printed as Promela
+statements, one ``inline`` per robot (pair), instead of being compiled to machine
+code.  What is written here by hand is the plumbing the compiled explorer
+(:mod:`mrtm.reference_impl.statespace`) has around those programs: the environment's
+choices (who falls silent, which links are up, who arrives), the order of one
+iteration, and the time abstraction of a state.
+
+One SPIN state is one explorer row: each receipt's task, location, previous
+location, age code, priority and distance, and per robot its energy, carrying,
+alive, arrived and silent flags, as scalars initialised to the initial row (so
+that SPIN's initial state is the explorer's).  One iteration is one ``atomic``
+sequence: the choices, then a ``d_step`` that decodes the row into ``hidden``
+working variables (not part of the state), steps it and encodes it again.  SPIN
+stores no state inside an atomic sequence, so its stored states are the explorer's
+distinct states, and its transitions the explorer's (state, choice) pairs plus one
+(``tests/test_promela.py``).
+
+Floats (distances, energies) are fixed point in units of 1/1000: every constant
+must be a multiple of that (the export refuses one that is not), and the standard
+spaces have no drain, so no product or sum leaves that grid.  SPIN's state count
+equal to the explorer's is what shows that nothing was lost.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from mrtm.model import NO_PLACE, NO_TIME, TRAVEL_TASKS, ConfigError, Params, Profile
+from mrtm.model.codegen import Program
+from mrtm.model.receipt import initial_schedule
+from mrtm.reference_impl.kernels import traced_programs
+
+#: Fixed point: a float ``x`` is the integer ``x * SCALE``.
+SCALE = 1000
+
+#: The clock a row is stepped at once the initial timestamp's age is saturated (as
+#: the compiled explorer's FAR).
+FAR = 1 << 30
+
+_FIELDS = ("tk", "lc", "pv", "ag", "pr")  # the integer fields of a receipt, in I's order
+_FLAGS = ("C", "A", "R")
+
+
+@dataclass(frozen=True)
+class PromelaModel:
+    """The source and what it was made of."""
+
+    source: str
+    profile: str
+    n: int
+    threshold: int | None
+    cap: int
+
+
+def _fixed(value: float, what: str) -> int:
+    m = round(value * SCALE)
+    if float(m) / SCALE != value:
+        raise ConfigError(
+            f"{what} {value!r} is not a multiple of 1/{SCALE}: the Promela export keeps "
+            "floats in fixed point (use such values, or check this scenario with mrtm)"
+        )
+    return m
+
+
+def _q(h: int, k: int, n: int) -> int:
+    return h * n + k
+
+
+_NAME = re.compile(r"^([IDECAR])\[([^\]]*)\]$")
+
+
+def _reader(sel: dict[str, int], n: int):  # type: ignore[no-untyped-def]
+    """Promela for an input or target name of a traced program (``I[hi, 0, 3]``,
+    ``E[hi]``, ``now`` ...), the selector names bound to robots ``sel``."""
+
+    def ref(name: str) -> str:
+        m = _NAME.match(name)
+        if m is None:
+            return {"now": "wnow", "threshold": "THRESHOLD", "travelled": "0",
+                    "distance": "hbd", "before": "rb", "after": "ra",
+                    "target": "rt"}[name]  # fmt: skip
+        arr, idx = m.group(1), [s.strip() for s in m.group(2).split(",")]
+        at = [sel[s] if s in sel else int(s) for s in idx]
+        if arr == "I":
+            return f"wI[{_q(at[0], at[1], n) * 5 + at[2]}]"
+        if arr == "D":
+            return f"wD[{_q(at[0], at[1], n)}]"
+        return f"w{arr}[{at[0]}]"
+
+    return ref
+
+
+def _kind_of_target(name: str) -> str:
+    if name.startswith(("D[", "E[")):
+        return "f"
+    if name.startswith(("C[", "A[", "R[")):
+        return "b"
+    return "i"
+
+
+def _conv(expr: str, have: str, want: str) -> str:
+    if have == want or (want == "i" and have == "b") or (want == "b" and have == "i"):
+        return expr
+    if want == "f":
+        return f"({expr} * {SCALE})"
+    raise ConfigError(f"the Promela export cannot convert a {have} value to {want}")
+
+
+def _statements(prog: Program, sel: dict[str, int], n: int, what: str) -> list[str]:
+    """Promela statements computing ``prog`` into temporaries, then its stores."""
+    ref = _reader(sel, n)
+    kinds: list[str] = []
+    out: list[str] = []
+    for k, ins in enumerate(prog.instructions):
+        op, kind = ins[0], ins[1]
+        args = ins[2:]
+        if op == "in":
+            e = ref(args[0])
+        elif op == "c":
+            if kind == "f":
+                e = str(_fixed(float.fromhex(args[0]), f"{what}: the constant"))
+            else:
+                e = str(int(args[0]))
+        else:
+            a = [f"t{x}" for x in args]
+            ak = [kinds[x] for x in args]
+            if op in ("+", "-", "*", "/"):
+                want = "f" if op == "/" else kind
+                x, y = (_conv(v, h, want) for v, h in zip(a, ak, strict=True))
+                if want == "f" and op == "*":
+                    e = f"({x} * {y}) / {SCALE}"
+                elif op == "/":
+                    e = f"({x} * {SCALE}) / {y}"
+                else:
+                    e = f"{x} {op} {y}"
+            elif op in ("<", "<=", ">", ">=", "==", "!="):
+                want = "f" if "f" in ak else "i"
+                x, y = (_conv(v, h, want) for v, h in zip(a, ak, strict=True))
+                e = f"({x} {op} {y})"
+            elif op == "neg":
+                e = f"-{a[0]}"
+            elif op == "abs":
+                e = f"({a[0]} < 0 -> -{a[0]} : {a[0]})"
+            elif op in ("and", "or"):
+                e = "(" + (" && " if op == "and" else " || ").join(a) + ")"
+            elif op == "not":
+                e = f"!{a[0]}"
+            elif op == "ite":
+                x, y = _conv(a[1], ak[1], kind), _conv(a[2], ak[2], kind)
+                e = f"({a[0]} -> {x} : {y})"
+            else:
+                raise ConfigError(f"{what}: the Promela export has no form for {op!r}")
+        kinds.append(kind)
+        out.append(f"t{k} = {e};")
+    for target, idx in prog.stores:
+        out.append(f"{ref(target)} = {_conv(f't{idx}', kinds[idx], _kind_of_target(target))};")
+    return out
+
+
+def _inline(name: str, body: list[str]) -> str:
+    return f"inline {name}() {{\n" + "\n".join(f"  {s}" for s in body) + "\n}\n"
+
+
+def promela_model(
+    profile: Profile,
+    params: Params,
+    distances: Sequence[float],
+    max_silent: int = 1,
+) -> PromelaModel:
+    """The Promela model of ``profile``'s standard space for ``params`` (robot ``i`` at
+    ``distances[i]`` from every treasure, 1.0 from chargers and the collection).
+
+    Raises
+    ------
+    ConfigError
+        If the parameters drain energy (the space is not finite), or a float of the
+        rules or the scenario is not a multiple of 1/1000.
+    UncompilableRule
+        If a rule uses a construct the trace cannot follow.
+    """
+    if params.alpha != 0.0 or params.gamma != 0.0:
+        raise ConfigError("the Promela export needs a space without drain (alpha = gamma = 0)")
+    n = params.n_robots
+    horizon = params.expiration or 0
+    cap = horizon + 1
+    threshold = -1 if params.expiration is None else params.expiration
+    progs = traced_programs(profile, params)
+    nn = n * n
+    lines: list[str] = [
+        f"/* mrtm: {profile.name}, {n} robots, 1 treasure, 1 charger, expiration "
+        f"{'off' if params.expiration is None else params.expiration}, at most {max_silent} "
+        "silent.  Generated from mrtm.model's rules (python -m mrtm export --promela); "
+        "do not edit. */",
+        f"#define THRESHOLD {threshold}",
+        f"#define CAP {cap}",
+        f"#define FAR {FAR}",
+        f"#define NO_TIME ({NO_TIME})",
+        f"#define MAXSIL {max_silent}",
+        "",
+        "/* the state: the explorer's row */",
+    ]
+    init = initial_schedule(n)
+    init_age = -1 - min(0 - NO_TIME, cap + 1)
+    for h in range(n):
+        for k, r in enumerate(init):
+            vals = (int(r.task), int(r.location), int(r.prev_location), init_age, int(r.priority))
+            if r.timestamp != NO_TIME:
+                raise ConfigError("the initial schedule must carry no timestamp")
+            for f, v in zip(_FIELDS, vals, strict=True):
+                lines.append(f"short {f}_{h}_{k} = {v};")
+            lines.append(f"int ds_{h}_{k} = {_fixed(float(r.distance), 'an initial distance')};")
+    for i in range(n):
+        lines.append(f"int en_{i} = {_fixed(float(params.initial_energy), 'the initial energy')};")
+        lines += [f"bit C_{i} = 0;", f"bit A_{i} = 1;", f"bit R_{i} = 0;", f"bit S_{i} = 0;"]
+    temps = max(len(p.instructions) for cases in progs.values() for _, p in cases)
+    lines += [
+        "",
+        "/* working variables of one iteration (d_step only): not part of the state */",
+        f"hidden int wI[{nn * 5}];",
+        f"hidden int wD[{nn}];",
+        f"hidden int wE[{n}];",
+        f"hidden byte wC[{n}];",
+        f"hidden byte wA[{n}];",
+        f"hidden byte wR[{n}];",
+        f"hidden int wa[{nn}];",
+        f"hidden byte wold[{nn}];",
+        f"hidden byte wfirst[{nn}];",
+        "hidden int wnow, clk, rb, ra, rt, hbd, p, q, rank;",
+        "hidden int " + ", ".join(f"t{k}" for k in range(temps)) + ";",
+        "",
+    ]
+    for step, cases in progs.items():
+        sel_names = {"expire": ("h",), "merge": ("hi", "hj"), "turn": ("hi",),
+                     "heartbeat": ("hi",)}[step]  # fmt: skip
+        for key, prog in cases:
+            sel = dict(zip(sel_names, key, strict=True))
+            name = f"{step}_" + "_".join(str(x) for x in key)
+            lines.append(_inline(name, _statements(prog, sel, n, f"{step} {key}")))
+
+    def travelling(task: str) -> str:
+        return " || ".join(f"{task} == {int(t)}" for t in TRAVEL_TASKS)
+
+    # the heartbeat's distance: to the target place (the treasures at distances[i],
+    # the chargers and the collection at 1.0, standing still 0), as the explorer's
+    near = {i: _fixed(float(distances[i]), f"robot {i}'s distance") for i in range(n)}
+    far = _fixed(1.0, "a distance")
+    lines.append(_decode(n, nn))
+    lines.append(_encode(n, nn))
+    # several d_steps (SPIN bounds the length of one); no choice comes between them,
+    # so the working variables they pass on are always those of this very pass
+    first = ["decode();"] + ([f"expire_{h}();" for h in range(n)] if threshold >= 0 else [])
+    blocks = [first]
+    for i in range(n):
+        own = f"wI[{_q(i, i, n) * 5}]"  # its own task after the earlier robots' turns
+        arrive = (
+            f"if :: arr_{i} && wA[{i}] && ({travelling(own)}) -> wR[{i}] = 1 :: else -> skip fi;"
+        )
+        blocks[-1].append(arrive)
+        for j in range(n):
+            if j != i:
+                a, b = min(i, j), max(i, j)
+                blocks.append([f"if :: l_{a}_{b} -> merge_{i}_{j}() :: else -> skip fi;"])
+        blocks.append([
+            f"turn_{i}();",
+            f"if :: rt == {NO_PLACE} -> hbd = 0 :: rt >= 0 && rt < {params.n_treasures} -> "
+            f"hbd = {near[i]} :: else -> hbd = {far} fi;",
+            f"heartbeat_{i}();",
+        ])  # fmt: skip
+        blocks.append([])
+    stamp = " ".join(f"if :: ns == {k + 1} -> S_{k} = 1 :: else -> skip fi;" for k in range(n))
+    blocks[-1] += [
+        "encode();",
+        *(f"arr_{i} = 0;" for i in range(n)),
+        *(f"l_{a}_{b} = 0;" for a in range(n) for b in range(a + 1, n)),
+        f"if :: ns > 0 -> {stamp} :: else -> skip fi;",
+        "ns = 0",
+    ]
+    body = []
+    for block in blocks:
+        if block:
+            body += ["d_step {", *(f"  {x}" for x in block), "};"]
+    choose = []
+    nsil = " + ".join(f"S_{k}" for k in range(n))
+    opts = " ".join(f":: ({nsil}) < MAXSIL && !S_{k} -> ns = {k + 1}" for k in range(n))
+    choose.append(f"if {opts} :: true -> ns = 0 fi;")
+    for a in range(n):
+        for b in range(a + 1, n):
+            quiet = f"S_{a} || S_{b} || ns == {a + 1} || ns == {b + 1}"
+            choose.append(f"if :: !({quiet}) -> l_{a}_{b} = 1 :: true -> l_{a}_{b} = 0 fi;")
+    for i in range(n):
+        trav = travelling(f"tk_{i}_{i}")  # Check Expiration never changes an own receipt
+        choose.append(f"if :: A_{i} && ({trav}) -> arr_{i} = 1 :: true -> arr_{i} = 0 fi;")
+    locals_ = ["byte ns = 0;"] + [f"bit arr_{i} = 0;" for i in range(n)]
+    locals_ += [f"bit l_{a}_{b} = 0;" for a in range(n) for b in range(a + 1, n)]
+    lines += [
+        "active proctype world() {",
+        *(f"  {s}" for s in locals_),
+        "  do",
+        "  :: atomic {",
+        *(f"       {s}" for s in choose),
+        *(f"       {s}" for s in body),
+        "     }",
+        "  od",
+        "}",
+    ]
+    src = "\n".join(lines) + "\n"
+    return PromelaModel(src, profile.name, n, params.expiration, cap)
+
+
+def _decode(n: int, nn: int) -> str:
+    """The row into the working variables, at the clock the explorer steps it at."""
+    body = ["wnow = FAR;"]
+    for h in range(n):
+        for k in range(n):
+            body.append(
+                f"if :: ag_{h}_{k} < 0 && -1 - ag_{h}_{k} <= CAP -> wnow = -1 - ag_{h}_{k} "
+                "+ NO_TIME :: else -> skip fi;"
+            )
+    for h in range(n):
+        for k in range(n):
+            q = _q(h, k, n)
+            body += [
+                f"wI[{q * 5}] = tk_{h}_{k}; wI[{q * 5 + 1}] = lc_{h}_{k}; "
+                f"wI[{q * 5 + 2}] = pv_{h}_{k}; wI[{q * 5 + 4}] = pr_{h}_{k};",
+                f"wI[{q * 5 + 3}] = (ag_{h}_{k} < 0 -> NO_TIME : wnow - ag_{h}_{k}); "
+                f"wD[{q}] = ds_{h}_{k};",
+            ]
+    for i in range(n):
+        body.append(f"wE[{i}] = en_{i}; wC[{i}] = C_{i}; wA[{i}] = A_{i}; wR[{i}] = R_{i};")
+    return _inline("decode", body)
+
+
+def _encode(n: int, nn: int) -> str:
+    """The working variables back into the row, at the next clock: ages up to the
+    cap exact, older ones ranked, the initial timestamp's age capped."""
+    body = [
+        "clk = wnow + 1;",
+        "q = 0;",
+        f"do :: q < {nn} -> wold[q] = (wI[q * 5 + 3] != NO_TIME && clk - wI[q * 5 + 3] > CAP);"
+        " wa[q] = clk - wI[q * 5 + 3]; q++ :: else -> break od;",
+        "q = 0;",
+        f"do :: q < {nn} -> wfirst[q] = wold[q]; p = 0;",
+        "   do :: p < q -> if :: wold[p] && wa[p] == wa[q] -> wfirst[q] = 0 :: else -> skip fi;"
+        " p++ :: else -> break od;",
+        "   q++ :: else -> break od;",
+    ]
+    for h in range(n):
+        for k in range(n):
+            q = _q(h, k, n)
+            body += [
+                f"tk_{h}_{k} = wI[{q * 5}]; lc_{h}_{k} = wI[{q * 5 + 1}]; "
+                f"pv_{h}_{k} = wI[{q * 5 + 2}]; pr_{h}_{k} = wI[{q * 5 + 4}]; "
+                f"ds_{h}_{k} = wD[{q}];",
+                f"if :: wI[{q * 5 + 3}] == NO_TIME -> ag_{h}_{k} = -1 - (clk - NO_TIME < CAP + 1"
+                f" -> clk - NO_TIME : CAP + 1)",
+                f"   :: else -> if :: wold[{q}] -> rank = 0; p = 0;",
+                f"        do :: p < {nn} -> if :: wfirst[p] && wa[p] < wa[{q}] -> rank++ "
+                ":: else -> skip fi; p++ :: else -> break od;",
+                f"        ag_{h}_{k} = CAP + 1 + rank",
+                f"      :: else -> ag_{h}_{k} = wa[{q}] fi",
+                "fi;",
+            ]
+    for i in range(n):
+        body.append(f"en_{i} = wE[{i}]; C_{i} = wC[{i}]; A_{i} = wA[{i}]; R_{i} = wR[{i}];")
+    return _inline("encode", body)
+
+
+@dataclass(frozen=True)
+class SpinResult:
+    """What SPIN's exhaustive safety search reported (``pan``'s own figures)."""
+
+    states: int  # states, stored
+    transitions: int  # stored + matched
+    depth: int  # depth reached (SPIN searches depth first)
+    errors: int
+    seconds: float  # pan's elapsed time (the search, not the C compile)
+    memory_mb: float  # pan's total actual memory usage
+    output: str
+
+
+class SpinError(ConfigError):
+    """SPIN or the C compiler is missing or failed (the message says which)."""
+
+
+def spin_tools() -> str | None:
+    """Why SPIN cannot run here (``None``: ``spin`` and ``gcc`` are on the PATH)."""
+    import shutil
+
+    missing = [t for t in ("spin", "gcc") if shutil.which(t) is None]
+    if missing:
+        return f"{' and '.join(missing)} not found (Debian: apt-get install spin gcc)"
+    return None
+
+
+_PAN_FIGURES = {
+    "states": r"(\d+) states, stored",
+    "transitions": r"(\d+) transitions \(= stored\+matched\)",
+    "depth": r"depth reached (\d+)",
+    "errors": r"errors: (\d+)",
+    "seconds": r"pan: elapsed time ([0-9.e+]+) seconds",
+    "memory_mb": r"([0-9.]+)\s+total actual memory usage",
+}
+
+
+def run_spin(model: PromelaModel, workdir: str, max_depth: int = 4_000_000) -> SpinResult:
+    """SPIN's exhaustive search of ``model`` (``spin -a``, ``gcc -O2``, ``pan``), run in
+    ``workdir``.  Budgets are counts: ``max_depth`` is pan's ``-m`` (a search that
+    needs more is an error, never a partial count).
+
+    Raises
+    ------
+    SpinError
+        If spin or gcc is missing, a step fails, or the search was truncated.
+    """
+    import subprocess
+    from pathlib import Path
+
+    why = spin_tools()
+    if why is not None:
+        raise SpinError(why)
+    Path(workdir, "model.pml").write_text(model.source)
+    steps = (
+        ["spin", "-a", "model.pml"],
+        ["gcc", "-O2", "-DSAFETY", "-DNOREDUCE", "-o", "pan", "pan.c"],
+        ["./pan", f"-m{max_depth}", "-w24"],
+    )
+    out = ""
+    for cmd in steps:
+        r = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, check=False)
+        out = r.stdout + r.stderr
+        if r.returncode != 0:
+            last = (out.strip().splitlines() or ["(no output)"])[-1]
+            raise SpinError(f"{cmd[0]} failed (exit {r.returncode}): {last}")
+    if "max search depth too small" in out:
+        raise SpinError(f"SPIN's search went deeper than {max_depth} steps: raise the depth")
+    got: dict[str, float] = {}
+    for name, pattern in _PAN_FIGURES.items():
+        m = re.search(pattern, out)
+        if m is None:
+            raise SpinError(f"pan's output has no {name!r} figure")
+        got[name] = float(m.group(1))
+    return SpinResult(
+        int(got["states"]), int(got["transitions"]), int(got["depth"]), int(got["errors"]),
+        got["seconds"], got["memory_mb"], out,
+    )  # fmt: skip
