@@ -131,6 +131,21 @@ def _register_space(sub: Any) -> None:
         "states per depth, the transitions and whether the space was exhausted.  Budgets "
         "are counts; Ctrl-C stops and reports what was found.  " + EXIT_CODES,
     )
+    space_arguments(p)
+    p.add_argument(
+        "--max-states", type=int_in(1, 200_000_000), default=20_000_000,
+        help="stop expanding once this many states are known (20,000,000)",
+    )  # fmt: skip
+    p.add_argument("--max-depth", type=int_in(0, 10_000), help="iterations (default: exhaust)")
+    p.add_argument("--json", help="also write the result as JSON here ('-': standard output)")
+    p.set_defaults(func=cmd_space)
+
+
+SPACE_ROBOTS = 4
+
+
+def space_arguments(p: argparse.ArgumentParser) -> None:
+    """The options that name a standard space (``mrtm space``, ``mrtm export``)."""
     p.add_argument("--profile", default="sound", help=f"one of {profile_names()}")
     p.add_argument("--rule", help="a user's rule module:attr (a Profile or MergeRule)")
     p.add_argument(
@@ -150,16 +165,23 @@ def _register_space(sub: Any) -> None:
         "--max-silent", type=int_in(0, SPACE_ROBOTS), default=1,
         help="robots that may fall silent for good (1)",
     )  # fmt: skip
-    p.add_argument(
-        "--max-states", type=int_in(1, 200_000_000), default=20_000_000,
-        help="stop expanding once this many states are known (20,000,000)",
-    )  # fmt: skip
-    p.add_argument("--max-depth", type=int_in(0, 10_000), help="iterations (default: exhaust)")
-    p.add_argument("--json", help="also write the result as JSON here ('-': standard output)")
-    p.set_defaults(func=cmd_space)
 
 
-SPACE_ROBOTS = 4
+def space_of(args: argparse.Namespace) -> tuple[str, Any, Any, Any]:
+    """``(label, profile, params, distance table)`` of the space the options name."""
+    from mrtm.model import get_profile
+
+    from .statespace import standard_params, standard_table
+
+    label, rule = _rule(args)
+    profile = rule if rule is not None else get_profile(args.profile)
+    n = args.robots
+    if len(args.distances) < n:
+        raise ConfigError(f"--distances gives {len(args.distances)} values for {n} robots")
+    if args.max_silent > n:
+        raise ConfigError(f"--max-silent {args.max_silent} exceeds --robots {n}")
+    params = standard_params(n, args.threshold, args.treasures, args.chargers)
+    return label, profile, params, standard_table(args.distances, n, args.treasures)
 
 
 def _space_threshold(text: str) -> int | None:
@@ -177,25 +199,11 @@ def _distances(text: str) -> tuple[float, ...]:
 
 
 def cmd_space(args: argparse.Namespace) -> int:
-    from mrtm.model import get_profile
+    from .statespace import explore_space, pinned_spaces, space_key
 
-    from .statespace import (
-        explore_space,
-        pinned_spaces,
-        space_key,
-        standard_params,
-        standard_table,
-    )
-
-    label, rule = _rule(args)
-    profile = rule if rule is not None else get_profile(args.profile)
+    label, profile, params, table = space_of(args)
+    rule = None if args.rule is None else profile
     n = args.robots
-    if len(args.distances) < n:
-        raise ConfigError(f"--distances gives {len(args.distances)} values for {n} robots")
-    if args.max_silent > n:
-        raise ConfigError(f"--max-silent {args.max_silent} exceeds --robots {n}")
-    params = standard_params(n, args.threshold, args.treasures, args.chargers)
-    table = standard_table(args.distances, n, args.treasures)
     json_out = output_file(args.json, "--json")
     say = sys.stderr if args.json == STDOUT else sys.stdout
     bar = Progress(f"exploring {label}")

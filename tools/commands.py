@@ -1,4 +1,5 @@
-"""Subcommands of :mod:`mrtm.tools`: ``mrtm compare``.  Argument handling only."""
+"""Subcommands of :mod:`mrtm.tools`: ``mrtm compare``, ``mrtm export``.  Argument handling
+only."""
 
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from mrtm.reference_impl.config import PAPER_ITERATIONS, PAPER_TRIALS
 
 
 def register(subparsers: Any) -> None:
+    _register_export(subparsers)
     p = subparsers.add_parser(
         "compare",
         help="two rules side by side: property verdicts and Table 2 metrics on the same seeds",
@@ -114,3 +116,73 @@ def run_compare(args: argparse.Namespace) -> int:
     if written:
         print("wrote " + ", ".join(str(w) for w in written), file=say)
     return 0
+
+
+def _register_export(subparsers: Any) -> None:
+    from mrtm.reference_impl.commands import space_arguments
+
+    p = subparsers.add_parser(
+        "export",
+        help="a standard space as a Promela model for SPIN (--spin: run it, compare counts)",
+        description="Write a standard space (the one `mrtm space` counts, with the same "
+        "options) as a Promela model generated from the rule's definition.  With --spin, "
+        "also run SPIN's exhaustive search on it (needs spin and gcc) and mrtm's explorer, "
+        "and compare: SPIN's stored states must equal mrtm's distinct states, and its "
+        "transitions mrtm's plus one.  Exit 0: written (and the counts agree), 1: the "
+        "counts differ, 2: usage error (or spin/gcc missing), 130: interrupted.",
+    )
+    p.add_argument("--promela", action="store_true", required=True, help="Promela (SPIN)")
+    space_arguments(p)
+    p.add_argument("-o", "--output", default=STDOUT, help="the .pml file ('-': standard output)")
+    p.add_argument("--spin", action="store_true", help="run SPIN on it and compare with mrtm")
+    p.add_argument(
+        "--max-depth", type=int_in(1000, 1_000_000_000), default=4_000_000,
+        help="SPIN's search depth (pan -m; 4,000,000)",
+    )  # fmt: skip
+    p.set_defaults(func=run_export)
+
+
+def run_export(args: argparse.Namespace) -> int:
+    import tempfile
+
+    from mrtm.model.codegen import UncompilableRule
+    from mrtm.reference_impl.commands import space_of
+    from mrtm.reference_impl.statespace import explore_space
+
+    from .promela import promela_model, run_spin, spin_tools
+
+    out = output_file(args.output, "-o")
+    if args.spin and (why := spin_tools()) is not None:
+        raise ConfigError(f"--spin: {why}")
+    label, profile, params, table = space_of(args)
+    try:
+        model = promela_model(profile, params, args.distances[: args.robots], args.max_silent)
+    except UncompilableRule as exc:
+        raise ConfigError(f"cannot export {label}: {exc}") from None
+    if out is None:
+        sys.stdout.write(model.source)
+    else:
+        out.write_text(model.source)
+    if not args.spin:
+        return 0
+    say = sys.stderr if out is None else sys.stdout
+    with tempfile.TemporaryDirectory(prefix="mrtm-spin-") as tmp:
+        spin = run_spin(model, tmp, args.max_depth)
+    space = explore_space(profile, params, table, max_silent=args.max_silent)
+    same = space.exhausted and spin.states == space.states
+    same = same and spin.transitions == space.transitions + 1
+    rate = spin.states / spin.seconds if spin.seconds > 0 else float("inf")
+    mine = space.states / space.seconds if space.seconds > 0 else float("inf")
+    print(f"{label}, {params.n_robots} robots, threshold {args.threshold}:", file=say)
+    print(
+        f"  SPIN: {spin.states:,} states, {spin.transitions:,} transitions, "
+        f"{spin.seconds:.2f} s ({rate:,.0f} states/s), {spin.memory_mb:,.0f} MB",
+        file=say,
+    )
+    print(
+        f"  mrtm: {space.states:,} states, {space.transitions:,} transitions (+1: SPIN counts "
+        f"its initial state as reached), {space.seconds:.2f} s ({mine:,.0f} states/s)",
+        file=say,
+    )
+    print("  agree" if same else "  DIFFER: the two searches found different spaces", file=say)
+    return 0 if same else 1

@@ -1,0 +1,103 @@
+"""The Promela export and SPIN as an oracle (issue 14): SPIN's exhaustive search of
+the exported model must find exactly the states mrtm's explorer finds.
+
+The SPIN runs skip, with the reason, where spin or gcc is missing (``.ci/run``
+installs them with apt where it can)."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from mrtm.cli import main
+from mrtm.model import ConfigError, get_profile
+from mrtm.model.alternatives import ALTERNATIVES  # noqa: F401  (the profiles register)
+from mrtm.model.rules import PROFILES
+from mrtm.reference_impl.config import STANDARD_DISTANCES
+from mrtm.reference_impl.statespace import pinned_spaces, space_key, standard_params
+from mrtm.tools import promela
+from mrtm.tools.promela import promela_model, run_spin, spin_tools
+
+needs_spin = pytest.mark.skipif(spin_tools() is not None, reason=f"SPIN: {spin_tools()}")
+
+
+def _model(profile: str, n: int, threshold: int | None):  # type: ignore[no-untyped-def]
+    return promela_model(get_profile(profile), standard_params(n, threshold), STANDARD_DISTANCES)
+
+
+def test_the_model_is_the_rule_traced_and_deterministic() -> None:
+    a, b = _model("sound", 2, 1), _model("sound", 2, 1)
+    assert a.source == b.source
+    # another rule, another model: the merge is printed from the rule's definition
+    assert _model("printed", 2, 1).source != a.source
+    assert "inline merge_0_1()" in a.source and "inline expire_1()" in a.source
+    # no state variable is left out of the initial row, none is hidden by mistake
+    assert "short ag_1_0 = -2;" in a.source  # coded age 1 of the initial timestamp -1
+    assert "int en_0 = 50000;" in a.source  # 50.0 in units of 1/1000
+
+
+def test_refuses_what_it_cannot_keep_exact() -> None:
+    with pytest.raises(ConfigError, match="without drain"):
+        promela_model(get_profile("sound"), dataclasses.replace(
+            standard_params(2, 1), alpha=0.01), STANDARD_DISTANCES)  # fmt: skip
+    with pytest.raises(ConfigError, match="not a multiple of 1/1000"):
+        promela_model(get_profile("sound"), standard_params(2, 1), (1.0, 0.0001))
+
+
+@needs_spin
+@pytest.mark.parametrize("threshold", [pytest.param(1, marks=pytest.mark.slow), 2])
+@pytest.mark.parametrize("profile", sorted(PROFILES))
+def test_spin_finds_the_pinned_pair_spaces(profile: str, threshold: int, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    spin = run_spin(_model(profile, 2, threshold), str(tmp_path), optimize=False)
+    assert spin.errors == 0
+    assert spin.states == pinned_spaces()[profile][space_key(2, threshold)]
+
+
+@pytest.mark.slow
+@needs_spin
+@pytest.mark.parametrize("threshold", [1, 2])
+@pytest.mark.parametrize("profile", ["sound", "printed", "authors"])
+def test_spin_finds_the_pinned_trio_spaces(profile: str, threshold: int, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from mrtm.reference_impl.statespace import explore_space, standard_table
+
+    params = standard_params(3, threshold)
+    spin = run_spin(_model(profile, 3, threshold), str(tmp_path))
+    space = explore_space(get_profile(profile), params, standard_table(STANDARD_DISTANCES, 3))
+    assert spin.states == space.states == pinned_spaces()[profile][space_key(3, threshold)]
+    assert spin.transitions == space.transitions + 1
+
+
+@needs_spin
+def test_cli_runs_spin_and_mrtm_side_by_side(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    out = tmp_path / "m.pml"
+    args = ["export", "--promela", "--robots", "2", "--threshold", "2", "-o", str(out)]
+    assert main([*args, "--spin"]) == 0
+    text = capsys.readouterr().out
+    assert "SPIN: 279 states, 1,623 transitions" in text
+    assert "mrtm: 279 states, 1,622 transitions" in text and "agree" in text
+    assert out.read_text().startswith("/* mrtm: sound, 2 robots")
+
+
+def test_cli_says_when_the_counts_differ(tmp_path, capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    real = promela.SpinResult(279, 1623, 10, 0, 0.1, 1.0, "")
+    monkeypatch.setattr(promela, "spin_tools", lambda: None)
+    monkeypatch.setattr(promela, "run_spin", lambda *a, **k: dataclasses.replace(real, states=278))
+    args = ["export", "--promela", "--robots", "2", "--threshold", "2", "-o", str(tmp_path / "m")]
+    assert main([*args, "--spin"]) == 1
+    assert "DIFFER" in capsys.readouterr().out
+    monkeypatch.setattr(promela, "run_spin", lambda *a, **k: real)
+    assert main([*args, "--spin"]) == 0
+
+
+def test_cli_errors_are_one_line(tmp_path, capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    assert main(["export", "--promela", "--robots", "2", "--profile", "nope"]) == 2
+    assert "available=" in capsys.readouterr().err
+    assert main(["export", "--promela", "-o", str(tmp_path)]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    assert main(["export", "--promela", "--robots", "3", "--distances", "1,0.5"]) == 2
+    assert "--distances gives 2 values for 3 robots" in capsys.readouterr().err
+    monkeypatch.setattr(promela, "spin_tools", lambda: "spin not found (Debian: apt-get ...)")
+    assert main(["export", "--promela", "--robots", "2", "--spin", "-o", str(tmp_path / "m")]) == 2
+    assert "--spin: spin not found" in capsys.readouterr().err
+    assert not (tmp_path / "m").exists()  # checked before anything is written
