@@ -50,7 +50,6 @@ def test_refuses_what_it_cannot_keep_exact() -> None:
 @pytest.mark.parametrize("profile", sorted(PROFILES))
 def test_spin_finds_the_pinned_pair_spaces(profile: str, threshold: int, tmp_path) -> None:  # type: ignore[no-untyped-def]
     spin = run_spin(_model(profile, 2, threshold), str(tmp_path), optimize=False)
-    assert spin.errors == 0
     assert spin.states == pinned_spaces()[profile][space_key(2, threshold)]
 
 
@@ -76,11 +75,12 @@ def test_cli_runs_spin_and_mrtm_side_by_side(tmp_path, capsys) -> None:  # type:
     text = capsys.readouterr().out
     assert "SPIN: 279 states, 1,623 transitions" in text
     assert "mrtm: 279 states, 1,622 transitions" in text and "agree" in text
+    assert "no_double_pick holds" in text
     assert out.read_text().startswith("/* mrtm: sound, 2 robots")
 
 
 def test_cli_says_when_the_counts_differ(tmp_path, capsys, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    real = promela.SpinResult(279, 1623, 10, 0, 0.1, 1.0, "")
+    real = promela.SpinResult(279, 1623, 10, 0, (), 0.1, 1.0, "")
     monkeypatch.setattr(promela, "spin_tools", lambda: None)
     monkeypatch.setattr(promela, "run_spin", lambda *a, **k: dataclasses.replace(real, states=278))
     args = ["export", "--promela", "--robots", "2", "--threshold", "2", "-o", str(tmp_path / "m")]
@@ -101,3 +101,60 @@ def test_cli_errors_are_one_line(tmp_path, capsys, monkeypatch) -> None:  # type
     assert main(["export", "--promela", "--robots", "2", "--spin", "-o", str(tmp_path / "m")]) == 2
     assert "--spin: spin not found" in capsys.readouterr().err
     assert not (tmp_path / "m").exists()  # checked before anything is written
+
+
+def _mrtm_safety(profile: str, n: int, threshold: int, distances) -> tuple[str, ...]:  # type: ignore[no-untyped-def]
+    """The safety verdicts of mrtm's explicit explorer (the monitors) on the space."""
+    import time
+
+    from mrtm.properties.explore import abstract_key, bfs
+    from mrtm.properties.iteration import IterationModel, Scenario, distance_table
+    from mrtm.properties.monitors import Monitor
+
+    params = standard_params(n, threshold)
+    sc = Scenario("std", params, distance_table(n, [[d] for d in distances[:n]]))
+    im = IterationModel.of(get_profile(profile), sc)
+    mon = Monitor(im.model, properties=list(promela.SAFETY), threshold=threshold)
+    res = bfs(im, mon, None, time.perf_counter() + 3600, 10**7, key=abstract_key(threshold, 0, 0))
+    assert res.exhausted
+    return tuple(sorted(res.found))
+
+
+@needs_spin
+@pytest.mark.untraced
+@pytest.mark.parametrize(
+    ("profile", "distances", "violates"),
+    [
+        # printed double-picks when the robots are equally far (the checker's pair; the
+        # manifest pins it), not when one is closer; lww always: none of it is vacuous
+        ("printed", (1.0, 1.0), True),
+        ("printed", STANDARD_DISTANCES, False),
+        ("authors", (1.0, 1.0), False),
+        ("sound", (1.0, 1.0), False),
+        ("sound", STANDARD_DISTANCES, False),
+        ("lww", STANDARD_DISTANCES, True),
+    ],
+)
+def test_spin_and_mrtm_give_the_same_safety_verdicts(
+    profile, distances, violates, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    model = promela_model(get_profile(profile), standard_params(2, 1), distances)
+    spin = run_spin(model, str(tmp_path), optimize=False)
+    assert tuple(sorted(spin.violated)) == _mrtm_safety(profile, 2, 1, distances)
+    assert bool(spin.violated) == violates == (spin.errors > 0)
+
+
+@pytest.mark.slow
+@needs_spin
+@pytest.mark.parametrize("profile", ["authors", "sound"])
+def test_spin_and_mrtm_give_the_same_safety_verdicts_on_the_trio(profile, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    model = promela_model(get_profile(profile), standard_params(3, 1), STANDARD_DISTANCES)
+    spin = run_spin(model, str(tmp_path))
+    assert tuple(sorted(spin.violated)) == _mrtm_safety(profile, 3, 1, STANDARD_DISTANCES)
+
+
+def test_unknown_property_names_the_available_ones() -> None:
+    from mrtm.model import UnknownNameError
+
+    with pytest.raises(UnknownNameError, match="available="):
+        promela_model(get_profile("sound"), standard_params(2, 1), (1.0, 1.0), properties=["x"])

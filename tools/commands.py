@@ -149,7 +149,7 @@ def run_export(args: argparse.Namespace) -> int:
     from mrtm.reference_impl.commands import space_of
     from mrtm.reference_impl.statespace import explore_space
 
-    from .promela import promela_model, run_spin, spin_tools
+    from .promela import SAFETY, promela_model, run_spin, spin_tools
 
     out = output_file(args.output, "-o")
     if args.spin and (why := spin_tools()) is not None:
@@ -171,17 +171,28 @@ def run_export(args: argparse.Namespace) -> int:
     space = explore_space(profile, params, table, max_silent=args.max_silent)
     same = space.exhausted and spin.states == space.states
     same = same and spin.transitions == space.transitions + 1
-    rate = spin.states / spin.seconds if spin.seconds > 0 else float("inf")
-    mine = space.states / space.seconds if space.seconds > 0 else float("inf")
+
+    def per_second(states: int, seconds: float) -> str:
+        return f"{states / seconds:,.0f} states/s" if seconds > 0 else "under 0.01 s"
+
     print(f"{label}, {params.n_robots} robots, threshold {args.threshold}:", file=say)
     print(
         f"  SPIN: {spin.states:,} states, {spin.transitions:,} transitions, "
-        f"{spin.seconds:.2f} s ({rate:,.0f} states/s), {spin.memory_mb:,.0f} MB",
+        f"{spin.seconds:.2f} s ({per_second(spin.states, spin.seconds)}), "
+        f"{spin.memory_mb:,.0f} MB",
         file=say,
     )
     print(
         f"  mrtm: {space.states:,} states, {space.transitions:,} transitions (+1: SPIN counts "
-        f"its initial state as reached), {space.seconds:.2f} s ({mine:,.0f} states/s)",
+        f"its initial state as reached), {space.seconds:.2f} s "
+        f"({per_second(space.states, space.seconds)})",
+        file=say,
+    )
+    held = [p for p in SAFETY if p not in spin.violated]
+    print(
+        "  SPIN's safety verdicts: "
+        + ", ".join([*(f"{p} violated" for p in spin.violated), *(f"{p} holds" for p in held)])
+        + f" ({spin.errors:,} failed assertions)",
         file=say,
     )
     print("  agree" if same else "  DIFFER: the two searches found different spaces", file=say)

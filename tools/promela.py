@@ -31,7 +31,16 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from mrtm.model import NO_PLACE, NO_TIME, TRAVEL_TASKS, ConfigError, Params, Profile
+from mrtm.model import (
+    NO_PLACE,
+    NO_TIME,
+    TRAVEL_TASKS,
+    ConfigError,
+    Params,
+    Profile,
+    TaskType,
+    UnknownNameError,
+)
 from mrtm.model.codegen import Program
 from mrtm.model.receipt import initial_schedule
 from mrtm.reference_impl.kernels import traced_programs
@@ -42,6 +51,15 @@ SCALE = 1000
 #: The clock a row is stepped at once the initial timestamp's age is saturated (as
 #: the compiled explorer's FAR).
 FAR = 1 << 30
+
+#: The catalog's safety properties the model asserts, each with the tag its
+#: assertions carry (``assert(T != T || ok)``: pan prints the expression, the tag
+#: names the property).  The monitors' definitions (properties/monitors.py), on the
+#: same small steps: after every exchange, and after every step for the state ones.
+SAFETY = {"no_double_pick": 101, "owner_authority": 102, "charger_exclusive": 103, "no_death": 104}
+
+_PICK, _IDLE = int(TaskType.GO_TO_PICK), int(TaskType.IDLE)
+_RECHARGING, _DEAD = int(TaskType.RECHARGING), int(TaskType.DEAD)
 
 _FIELDS = ("tk", "lc", "pv", "ag", "pr")  # the integer fields of a receipt, in I's order
 _FLAGS = ("C", "A", "R")
@@ -173,6 +191,7 @@ def promela_model(
     params: Params,
     distances: Sequence[float],
     max_silent: int = 1,
+    properties: Sequence[str] = tuple(SAFETY),
 ) -> PromelaModel:
     """The Promela model of ``profile``'s standard space for ``params`` (robot ``i`` at
     ``distances[i]`` from every treasure, 1.0 from chargers and the collection).
@@ -185,6 +204,9 @@ def promela_model(
     UncompilableRule
         If a rule uses a construct the trace cannot follow.
     """
+    for name in properties:
+        if name not in SAFETY:
+            raise UnknownNameError("safety property of the Promela export", name, SAFETY)
     if params.alpha != 0.0 or params.gamma != 0.0:
         raise ConfigError("the Promela export needs a space without drain (alpha = gamma = 0)")
     n = params.n_robots
@@ -232,6 +254,9 @@ def promela_model(
         f"hidden int wa[{nn}];",
         f"hidden byte wold[{nn}];",
         f"hidden byte wfirst[{nn}];",
+        f"hidden int pI[{nn * 5}];  /* the exchanging pair's schedules before it */",
+        f"hidden int pD[{nn}];",
+        "hidden byte contested;",
         "hidden int wnow, clk, rb, ra, rt, hbd, p, q, rank;",
         "hidden int " + ", ".join(f"t{k}" for k in range(temps)) + ";",
         "",
@@ -266,12 +291,17 @@ def promela_model(
         for j in range(n):
             if j != i:
                 a, b = min(i, j), max(i, j)
-                blocks.append([f"if :: l_{a}_{b} -> merge_{i}_{j}() :: else -> skip fi;"])
+                exchange = [*_save_pair(i, j, n, properties), f"merge_{i}_{j}();"]
+                exchange += _after_exchange(i, j, n, properties)
+                blocks.append([f"if :: l_{a}_{b} -> {' '.join(exchange)} :: else -> skip fi;"])
+                blocks[-1] += _state_checks(n, properties)
         blocks.append([
             f"turn_{i}();",
+            *_state_checks(n, properties),
             f"if :: rt == {NO_PLACE} -> hbd = 0 :: rt >= 0 && rt < {params.n_treasures} -> "
             f"hbd = {near[i]} :: else -> hbd = {far} fi;",
             f"heartbeat_{i}();",
+            *_state_checks(n, properties),
         ])  # fmt: skip
         blocks.append([])
     stamp = " ".join(f"if :: ns == {k + 1} -> S_{k} = 1 :: else -> skip fi;" for k in range(n))
@@ -312,6 +342,73 @@ def promela_model(
     ]
     src = "\n".join(lines) + "\n"
     return PromelaModel(src, profile.name, n, params.expiration, cap)
+
+
+def _assert(name: str, ok: str) -> str:
+    tag = SAFETY[name]
+    return f"assert({tag} != {tag} || ({ok}));"
+
+
+def _own(k: int, n: int, arr: str = "wI") -> int:
+    return _q(k, k, n) * 5
+
+
+def _save_pair(i: int, j: int, n: int, properties: Sequence[str]) -> list[str]:
+    if "owner_authority" not in properties:
+        return []
+    out = []
+    for h in (i, j):
+        for k in range(n):
+            q = _q(h, k, n)
+            out += [f"pI[{q * 5 + f}] = wI[{q * 5 + f}];" for f in range(5)]
+            out.append(f"pD[{q}] = wD[{q}];")
+    return out
+
+
+def _after_exchange(i: int, j: int, n: int, properties: Sequence[str]) -> list[str]:
+    """The step checks after Exchange(i, j): the monitors' no_double_pick (the two own
+    receipts are not both GO_TO_PICK on the same treasure) and owner_authority (an
+    own receipt changes here only by yielding a contested pick to a fresh IDLE one)."""
+    out = []
+    oi, oj = _own(i, n), _own(j, n)
+    if "no_double_pick" in properties:
+        both = f"wI[{oi}] == {_PICK} && wI[{oj}] == {_PICK} && wI[{oi + 2}] == wI[{oj + 2}]"
+        out.append(_assert("no_double_pick", f"!({both})"))
+    if "owner_authority" in properties:
+        for k in (i, j):
+            o = _own(k, n)
+            same = " && ".join(f"wI[{o + f}] == pI[{o + f}]" for f in range(5))
+            same += f" && wD[{_q(k, k, n)}] == pD[{_q(k, k, n)}]"
+            rivals = [
+                f"(pI[{_q(h, m, n) * 5}] == {_PICK} && pI[{_q(h, m, n) * 5 + 2}] == pI[{o + 2}])"
+                for h in (i, j)
+                for m in range(n)
+                if m != k
+            ]
+            out.append(f"contested = ({' || '.join(rivals) or '0'});")
+            yielded = (
+                f"pI[{o}] == {_PICK} && contested && wI[{o}] == {_IDLE} && wI[{o + 4}] == 1 "
+                f"&& wI[{o + 3}] == wnow"
+            )
+            out.append(_assert("owner_authority", f"({same}) || ({yielded})"))
+    return out
+
+
+def _state_checks(n: int, properties: Sequence[str]) -> list[str]:
+    """The monitors' state properties on the own receipts: at most one robot
+    RECHARGING at each charger, and no robot dead."""
+    out = []
+    if "charger_exclusive" in properties:
+        for a in range(n):
+            for b in range(a + 1, n):
+                oa, ob = _own(a, n), _own(b, n)
+                clash = f"wI[{oa}] == {_RECHARGING} && wI[{ob}] == {_RECHARGING} && " \
+                    f"wI[{oa + 1}] == wI[{ob + 1}]"  # fmt: skip
+                out.append(_assert("charger_exclusive", f"!({clash})"))
+    if "no_death" in properties:
+        for k in range(n):
+            out.append(_assert("no_death", f"wA[{k}] && wI[{_own(k, n)}] != {_DEAD}"))
+    return out
 
 
 def _decode(n: int, nn: int) -> str:
@@ -379,7 +476,8 @@ class SpinResult:
     states: int  # states, stored
     transitions: int  # stored + matched
     depth: int  # depth reached (SPIN searches depth first)
-    errors: int
+    errors: int  # assertion violations, all of them (pan -c0 searches on past each)
+    violated: tuple[str, ...]  # the safety properties whose assertions failed
     seconds: float  # pan's elapsed time (the search, not the C compile)
     memory_mb: float  # pan's total actual memory usage
     output: str
@@ -432,7 +530,7 @@ def run_spin(
     steps = (
         ["spin", "-a", "model.pml"],
         ["gcc", "-O2" if optimize else "-O0", "-DSAFETY", "-DNOREDUCE", "-o", "pan", "pan.c"],
-        ["./pan", f"-m{max_depth}", "-w24"],
+        ["./pan", f"-m{max_depth}", "-w24", "-c0"],
     )
     out = ""
     for cmd in steps:
@@ -449,7 +547,9 @@ def run_spin(
         if m is None:
             raise SpinError(f"pan's output has no {name!r} figure")
         got[name] = float(m.group(1))
+    tags = {int(t) for t in re.findall(r"assertion violated \(\((\d+)!=\1\)\|\|", out)}
+    violated = tuple(name for name, tag in SAFETY.items() if tag in tags)
     return SpinResult(
         int(got["states"]), int(got["transitions"]), int(got["depth"]), int(got["errors"]),
-        got["seconds"], got["memory_mb"], out,
+        violated, got["seconds"], got["memory_mb"], out,
     )  # fmt: skip
