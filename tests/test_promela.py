@@ -158,3 +158,18 @@ def test_unknown_property_names_the_available_ones() -> None:
 
     with pytest.raises(UnknownNameError, match="available="):
         promela_model(get_profile("sound"), standard_params(2, 1), (1.0, 1.0), properties=["x"])
+
+
+@needs_spin
+def test_spins_counterexamples_replay_in_mrtm(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    args = ["export", "--promela", "--robots", "2", "--distances", "1,1", "--profile", "printed"]
+    args += ["-o", str(tmp_path / "m.pml"), "--spin", "--traces", str(tmp_path / "t")]
+    assert main(args) == 0
+    written = sorted(p.name for p in (tmp_path / "t").iterdir())
+    assert written == ["spin-printed-no_double_pick.json", "spin-printed-owner_authority.json"]
+    capsys.readouterr()
+    for name in written:  # the violation reproduces in mrtm's model, at the step recorded
+        assert main(["replay", str(tmp_path / "t" / name)]) == 0
+    assert "reproduced" in capsys.readouterr().out
+    assert main(["export", "--promela", "--traces", str(tmp_path / "u")]) == 2
+    assert "--traces needs --spin" in capsys.readouterr().err

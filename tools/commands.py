@@ -136,6 +136,11 @@ def _register_export(subparsers: Any) -> None:
     p.add_argument("-o", "--output", default=STDOUT, help="the .pml file ('-': standard output)")
     p.add_argument("--spin", action="store_true", help="run SPIN on it and compare with mrtm")
     p.add_argument(
+        "--traces",
+        help="with --spin: write SPIN's counterexample to each violated property here, as an "
+        "mrtm trace (mrtm replay reproduces it)",
+    )
+    p.add_argument(
         "--max-depth", type=int_in(1000, 1_000_000_000), default=4_000_000,
         help="SPIN's search depth (pan -m; 4,000,000)",
     )  # fmt: skip
@@ -152,6 +157,9 @@ def run_export(args: argparse.Namespace) -> int:
     from .promela import SAFETY, promela_model, run_spin, spin_tools
 
     out = output_file(args.output, "-o")
+    if args.traces is not None and not args.spin:
+        raise ConfigError("--traces needs --spin")
+    traces = output_dir(args.traces, "--traces") if args.traces is not None else None
     if args.spin and (why := spin_tools()) is not None:
         raise ConfigError(f"--spin: {why}")
     label, profile, params, table = space_of(args)
@@ -167,7 +175,8 @@ def run_export(args: argparse.Namespace) -> int:
         return 0
     say = sys.stderr if out is None else sys.stdout
     with tempfile.TemporaryDirectory(prefix="mrtm-spin-") as tmp:
-        spin = run_spin(model, tmp, args.max_depth)
+        # gcc -O2 takes 4 s to build pan; it pays for itself only on 3 robots or more
+        spin = run_spin(model, tmp, args.max_depth, optimize=args.robots >= 3)
     space = explore_space(profile, params, table, max_silent=args.max_silent)
     same = space.exhausted and spin.states == space.states
     same = same and spin.transitions == space.transitions + 1
@@ -196,4 +205,18 @@ def run_export(args: argparse.Namespace) -> int:
         file=say,
     )
     print("  agree" if same else "  DIFFER: the two searches found different spaces", file=say)
+    if traces is not None:
+        from mrtm.traces.format import write_trace
+
+        from .promela import spin_counterexample
+
+        for prop in spin.violated:
+            with tempfile.TemporaryDirectory(prefix="mrtm-spin-") as tmp:
+                ce = spin_counterexample(
+                    profile, params, args.distances[: args.robots], prop, tmp,
+                    args.max_silent, label, args.max_depth, optimize=args.robots >= 3,
+                )  # fmt: skip
+            if ce is not None:
+                name = f"spin-{label.replace(':', '_').replace('/', '_')}-{prop}.json"
+                print(f"  {prop}: {write_trace(traces / name, ce)}", file=say)
     return 0 if same else 1

@@ -280,7 +280,13 @@ def promela_model(
     lines.append(_encode(n, nn))
     # several d_steps (SPIN bounds the length of one); no choice comes between them,
     # so the working variables they pass on are always those of this very pass
-    first = ["decode();"] + ([f"expire_{h}();" for h in range(n)] if threshold >= 0 else [])
+    # the environment's choice, printed when SPIN replays a trail (pan prints nothing):
+    # spin_counterexample reads it back, one line per iteration
+    shown = ["ns", *(f"l_{a}_{b}" for a in range(n) for b in range(a + 1, n))]
+    shown += [f"arr_{i}" for i in range(n)]
+    fmt = " ".join("%d" for _ in shown)
+    first = [f'printf("MRTM_ENV {fmt}\\n", {", ".join(shown)});', "decode();"]
+    first += [f"expire_{h}();" for h in range(n)] if threshold >= 0 else []
     blocks = [first]
     for i in range(n):
         own = f"wI[{_q(i, i, n) * 5}]"  # its own task after the earlier robots' turns
@@ -553,3 +559,101 @@ def run_spin(
         int(got["states"]), int(got["transitions"]), int(got["depth"]), int(got["errors"]),
         violated, got["seconds"], got["memory_mb"], out,
     )  # fmt: skip
+
+
+def _run(cmd: list[str], workdir: str) -> str:
+    import subprocess
+
+    r = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, check=False)
+    out = r.stdout + r.stderr
+    if r.returncode != 0:
+        last = (out.strip().splitlines() or ["(no output)"])[-1]
+        raise SpinError(f"{cmd[0]} failed (exit {r.returncode}): {last}")
+    return out
+
+
+def spin_counterexample(  # type: ignore[no-untyped-def]
+    profile: Profile,
+    params: Params,
+    distances: Sequence[float],
+    prop: str,
+    workdir: str,
+    max_silent: int = 1,
+    label: str = "",
+    max_depth: int = 4_000_000,
+    optimize: bool = True,
+):
+    """SPIN's shortest counterexample to safety property ``prop`` (pan's iterative
+    shortening of its depth-first search), replayed by ``spin -t``
+    and turned into an mrtm counterexample: the environment choices SPIN made, run
+    through mrtm's model, cut at the first step the monitors flag.  ``None``: SPIN
+    finds no violation.
+
+    Raises
+    ------
+    SpinError
+        If a tool fails, or mrtm's monitors do not see the violation SPIN found on
+        the same choices (the two disagree: a bug in one of them).
+    """
+    from pathlib import Path
+
+    from mrtm.model import Env, Model, state_digest
+    from mrtm.properties.check import Counterexample
+    from mrtm.properties.iteration import IterationModel, Scenario
+    from mrtm.properties.monitors import Monitor
+    from mrtm.reference_impl.statespace import standard_table
+
+    why = spin_tools()
+    if why is not None:
+        raise SpinError(why)
+    model = promela_model(profile, params, distances, max_silent, (prop,))
+    Path(workdir, "model.pml").write_text(model.source)
+    _run(["spin", "-a", "model.pml"], workdir)
+    # (pan's breadth-first search refuses hidden variables: depth first, with -i, which
+    # searches again for shorter paths to the error until none is left)
+    opt = "-O2" if optimize else "-O0"
+    _run(["gcc", opt, "-DSAFETY", "-DNOREDUCE", "-o", "pan", "pan.c"], workdir)
+    out = _run(["./pan", "-c1", "-i", f"-m{max_depth}", "-w24"], workdir)
+    if "assertion violated" not in out:
+        return None
+    replay = _run(["spin", "-t", "-T", "model.pml"], workdir)
+    n = params.n_robots
+    pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+    envs = []
+    for line in replay.splitlines():
+        if not line.strip().startswith("MRTM_ENV"):
+            continue
+        vals = [int(x) for x in line.split()[1:]]
+        ns, links, arr = vals[0], vals[1 : 1 + len(pairs)], vals[1 + len(pairs) :]
+        envs.append(
+            Env(
+                tuple(p for p, up in zip(pairs, links, strict=True) if up),
+                frozenset(i for i, a in enumerate(arr) if a),
+                frozenset() if ns == 0 else frozenset({ns - 1}),
+            )
+        )
+    table = standard_table(distances, n, params.n_treasures)
+    im = IterationModel.of(profile, Scenario("spin", params, table, max_silent=max_silent))
+    mon = Monitor(im.model, properties=[prop], threshold=params.expiration or 0)
+    state = im.init_states()[0]
+    initial, ghost = state, mon.init(state)
+    actions = []
+    for env in envs:
+        for action, nxt in im.steps(state, env):
+            ghost, bad = mon.step(ghost, state, action, nxt)
+            actions.append(action)
+            state = nxt
+            if prop in bad:
+                m = Model(params, profile)
+                digests, s = [], initial
+                for a in actions:
+                    s = m.step(s, a)
+                    digests.append(state_digest(s))
+                return Counterexample(
+                    prop, label or profile.name, params, initial, actions, len(actions) - 1,
+                    digests, "spin", note=f"found by SPIN, {len(envs)} iterations",
+                )  # fmt: skip
+    raise SpinError(
+        f"SPIN found a violation of {prop} in {len(envs)} iterations that mrtm's monitors "
+        "do not see on the same choices: the two models disagree (please report it)"
+    )
