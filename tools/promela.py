@@ -45,8 +45,7 @@ from mrtm.model.codegen import Program
 from mrtm.model.receipt import initial_schedule
 from mrtm.reference_impl.kernels import traced_programs
 
-#: Fixed point: a float ``x`` is the integer ``x * SCALE``.
-SCALE = 1000
+from .printing import Syntax, conv, expressions, fixed, target_kind
 
 #: The clock a row is stepped at once the initial timestamp's age is saturated (as
 #: the compiled explorer's FAR).
@@ -74,16 +73,6 @@ class PromelaModel:
     n: int
     threshold: int | None
     cap: int
-
-
-def _fixed(value: float, what: str) -> int:
-    m = round(value * SCALE)
-    if float(m) / SCALE != value:
-        raise ConfigError(
-            f"{what} {value!r} is not a multiple of 1/{SCALE}: the Promela export keeps "
-            "floats in fixed point (use such values, or check this scenario with mrtm)"
-        )
-    return m
 
 
 def _q(h: int, k: int, n: int) -> int:
@@ -114,70 +103,28 @@ def _reader(sel: dict[str, int], n: int):  # type: ignore[no-untyped-def]
     return ref
 
 
-def _kind_of_target(name: str) -> str:
-    if name.startswith(("D[", "E[")):
-        return "f"
-    if name.startswith(("C[", "A[", "R[")):
-        return "b"
-    return "i"
-
-
-def _conv(expr: str, have: str, want: str) -> str:
-    if have == want or (want == "i" and have == "b") or (want == "b" and have == "i"):
-        return expr
-    if want == "f":
-        return f"({expr} * {SCALE})"
-    raise ConfigError(f"the Promela export cannot convert a {have} value to {want}")
+#: Promela's forms: bools are the integers 0 and 1 already.
+PROMELA = Syntax(
+    "Promela",
+    ite=lambda c, a, b: f"({c} -> {a} : {b})",
+    and_="&&",
+    or_="||",
+    not_=lambda x: f"!{x}",
+    true="1",
+    false="0",
+    b2i=lambda x: x,
+    i2b=lambda x: f"({x} != 0)",
+)
 
 
 def _statements(prog: Program, sel: dict[str, int], n: int, what: str) -> list[str]:
     """Promela statements computing ``prog`` into temporaries, then its stores."""
     ref = _reader(sel, n)
-    kinds: list[str] = []
-    out: list[str] = []
-    for k, ins in enumerate(prog.instructions):
-        op, kind = ins[0], ins[1]
-        args = ins[2:]
-        if op == "in":
-            e = ref(args[0])
-        elif op == "c":
-            if kind == "f":
-                e = str(_fixed(float.fromhex(args[0]), f"{what}: the constant"))
-            else:
-                e = str(int(args[0]))
-        else:
-            a = [f"t{x}" for x in args]
-            ak = [kinds[x] for x in args]
-            if op in ("+", "-", "*", "/"):
-                want = "f" if op == "/" else kind
-                x, y = (_conv(v, h, want) for v, h in zip(a, ak, strict=True))
-                if want == "f" and op == "*":
-                    e = f"({x} * {y}) / {SCALE}"
-                elif op == "/":
-                    e = f"({x} * {SCALE}) / {y}"
-                else:
-                    e = f"{x} {op} {y}"
-            elif op in ("<", "<=", ">", ">=", "==", "!="):
-                want = "f" if "f" in ak else "i"
-                x, y = (_conv(v, h, want) for v, h in zip(a, ak, strict=True))
-                e = f"({x} {op} {y})"
-            elif op == "neg":
-                e = f"-{a[0]}"
-            elif op == "abs":
-                e = f"({a[0]} < 0 -> -{a[0]} : {a[0]})"
-            elif op in ("and", "or"):
-                e = "(" + (" && " if op == "and" else " || ").join(a) + ")"
-            elif op == "not":
-                e = f"!{a[0]}"
-            elif op == "ite":
-                x, y = _conv(a[1], ak[1], kind), _conv(a[2], ak[2], kind)
-                e = f"({a[0]} -> {x} : {y})"
-            else:
-                raise ConfigError(f"{what}: the Promela export has no form for {op!r}")
-        kinds.append(kind)
-        out.append(f"t{k} = {e};")
+    values, kinds = expressions(prog, ref, PROMELA, what)
+    out = [f"t{k} = {e};" for k, e in enumerate(values)]
     for target, idx in prog.stores:
-        out.append(f"{ref(target)} = {_conv(f't{idx}', kinds[idx], _kind_of_target(target))};")
+        value = conv(PROMELA, f"t{idx}", kinds[idx], target_kind(target))
+        out.append(f"{ref(target)} = {value};")
     return out
 
 
@@ -237,9 +184,9 @@ def promela_model(
                 raise ConfigError("the initial schedule must carry no timestamp")
             for f, v in zip(_FIELDS, vals, strict=True):
                 lines.append(f"short {f}_{h}_{k} = {v};")
-            lines.append(f"int ds_{h}_{k} = {_fixed(float(r.distance), 'an initial distance')};")
+            lines.append(f"int ds_{h}_{k} = {fixed(float(r.distance), 'an initial distance')};")
     for i in range(n):
-        lines.append(f"int en_{i} = {_fixed(float(params.initial_energy), 'the initial energy')};")
+        lines.append(f"int en_{i} = {fixed(float(params.initial_energy), 'the initial energy')};")
         lines += [f"bit C_{i} = 0;", f"bit A_{i} = 1;", f"bit R_{i} = 0;", f"bit S_{i} = 0;"]
     temps = max(len(p.instructions) for cases in progs.values() for _, p in cases)
     lines += [
@@ -274,8 +221,8 @@ def promela_model(
 
     # the heartbeat's distance: to the target place (the treasures at distances[i],
     # the chargers and the collection at 1.0, standing still 0), as the explorer's
-    near = {i: _fixed(float(distances[i]), f"robot {i}'s distance") for i in range(n)}
-    far = _fixed(1.0, "a distance")
+    near = {i: fixed(float(distances[i]), f"robot {i}'s distance") for i in range(n)}
+    far = fixed(1.0, "a distance")
     lines.append(_decode(n, nn))
     lines.append(_encode(n, nn))
     # several d_steps (SPIN bounds the length of one); no choice comes between them,

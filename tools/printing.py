@@ -1,0 +1,124 @@
+"""Traced programs printed as expressions of another language (Promela, Quint).
+
+A :class:`~mrtm.model.codegen.Program` is straight-line code over three kinds of
+value (bool, int, float); this module walks it once for every backend, which only
+says how its language writes each operation (:class:`Syntax`).  Floats become fixed
+point, in units of ``1/SCALE``: neither SPIN nor Quint has them.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from mrtm.model import ConfigError
+from mrtm.model.codegen import Program
+
+#: Fixed point: a float ``x`` is the integer ``x * SCALE``.
+SCALE = 1000
+
+
+@dataclass(frozen=True)
+class Syntax:
+    """How one language writes the operations of a program."""
+
+    language: str
+    ite: Callable[[str, str, str], str]
+    and_: str  # the infix operators
+    or_: str
+    not_: Callable[[str], str]
+    true: str
+    false: str
+    b2i: Callable[[str], str]  # a bool as the integer 0 or 1
+    i2b: Callable[[str], str]  # an integer as a bool (nonzero)
+
+
+def fixed(value: float, what: str) -> int:
+    """``value`` in units of ``1/SCALE``; refused when that is not exact."""
+    m = round(value * SCALE)
+    if float(m) / SCALE != value:
+        raise ConfigError(
+            f"{what} {value!r} is not a multiple of 1/{SCALE}: the export keeps floats in "
+            "fixed point (use such values, or check this scenario with mrtm)"
+        )
+    return m
+
+
+def target_kind(name: str) -> str:
+    """The kind of an array a program stores to (``D``, ``E``: float; flags: bool)."""
+    if name.startswith(("D[", "E[")):
+        return "f"
+    if name.startswith(("C[", "A[", "R[")):
+        return "b"
+    return "i"
+
+
+def conv(syntax: Syntax, expr: str, have: str, want: str) -> str:
+    """``expr`` of kind ``have`` as kind ``want``."""
+    if have == want:
+        return expr
+    if want == "f":
+        return f"({syntax.b2i(expr) if have == 'b' else expr} * {SCALE})"
+    if want == "i" and have == "b":
+        return syntax.b2i(expr)
+    if want == "b" and have == "i":
+        return syntax.i2b(expr)
+    raise ConfigError(f"the {syntax.language} export cannot convert a {have} value to {want}")
+
+
+def expressions(
+    prog: Program, ref: Callable[[str], str], syntax: Syntax, what: str
+) -> tuple[list[str], list[str]]:
+    """``(expression, kind)`` lists: instruction ``k``'s value, written over the
+    temporaries ``t0 .. t{k-1}``; ``ref`` writes an input's name."""
+    kinds: list[str] = []
+    out: list[str] = []
+    for ins in prog.instructions:
+        op, kind = ins[0], ins[1]
+        args = ins[2:]
+        if op == "in":
+            e = ref(args[0])
+        elif op == "c":
+            if kind == "f":
+                e = str(fixed(float.fromhex(args[0]), f"{what}: the constant"))
+            elif kind == "b":
+                e = syntax.true if args[0] else syntax.false
+            else:
+                e = str(int(args[0]))
+        else:
+            a = [f"t{x}" for x in args]
+            ak = [kinds[x] for x in args]
+            if op in ("+", "-", "*", "/"):
+                want = "f" if op == "/" else kind
+                x, y = (conv(syntax, v, h, want) for v, h in zip(a, ak, strict=True))
+                if want == "f" and op == "*":
+                    e = f"(({x} * {y}) / {SCALE})"
+                elif op == "/":
+                    e = f"(({x} * {SCALE}) / {y})"
+                else:
+                    e = f"({x} {op} {y})"
+            elif op in ("<", "<=", ">", ">=", "==", "!="):
+                want = "f" if "f" in ak else "b" if set(ak) == {"b"} else "i"
+                x, y = (conv(syntax, v, h, want) for v, h in zip(a, ak, strict=True))
+                e = f"({x} {op} {y})"
+            elif op == "neg":
+                e = f"(-{a[0]})"
+            elif op == "abs":
+                e = syntax.ite(f"{a[0]} < 0", f"-{a[0]}", a[0])
+            elif op in ("and", "or"):
+                joint = syntax.and_ if op == "and" else syntax.or_
+                e = (
+                    "("
+                    + f" {joint} ".join(conv(syntax, v, h, "b") for v, h in zip(a, ak, strict=True))
+                    + ")"
+                )
+            elif op == "not":
+                e = syntax.not_(conv(syntax, a[0], ak[0], "b"))
+            elif op == "ite":
+                x, y = conv(syntax, a[1], ak[1], kind), conv(syntax, a[2], ak[2], kind)
+                e = syntax.ite(conv(syntax, a[0], ak[0], "b"), x, y)
+            else:
+                raise ConfigError(f"{what}: the {syntax.language} export has no form for {op!r}")
+        kinds.append(kind)
+        out.append(e)
+    return out, kinds
