@@ -23,6 +23,7 @@ from typing import Any, Literal
 
 from mrtm.model import (
     Action,
+    Env,
     Exchange,
     MergeRule,
     Model,
@@ -608,6 +609,45 @@ def _counterexample(name: str, entry: Hit, profile: Profile, label: str) -> Coun
         threshold=threshold,
         loop=f.loop,
     )
+
+
+def counterexample_from_envs(
+    profile: Profile,
+    scenario: Scenario,
+    envs: Sequence[Env],
+    properties: Sequence[str],
+    method: str,
+    note: str = "",
+    label: str = "",
+    threshold: int | None = None,
+) -> tuple[Counterexample | None, list[State]]:
+    """Another checker's run (one environment choice per iteration, as SPIN's trail
+    or a Quint trace gives it) stepped through mrtm's model with its monitors:
+    ``(counterexample cut at the first step that breaks one of properties, or None;
+    the state after each iteration)``."""
+    im = IterationModel.of(profile, scenario)
+    thr = scenario.params.expiration if threshold is None else threshold
+    mon = Monitor(im.model, properties=list(properties), threshold=thr or 0)
+    state = initial = im.init_states()[0]
+    ghost = mon.init(state)
+    actions: list[Action] = []
+    digests: list[str] = []
+    after: list[State] = []
+    for env in envs:
+        for action, nxt in im.steps(state, env):
+            ghost, bad = mon.step(ghost, state, action, nxt)
+            actions.append(action)
+            digests.append(state_digest(nxt))
+            state = nxt
+            broken = [p for p in properties if p in bad]
+            if broken:
+                ce = Counterexample(
+                    broken[0], label or profile.name, scenario.params, initial, actions,
+                    len(actions) - 1, digests, method, note=note,
+                )  # fmt: skip
+                return ce, after
+        after.append(state)
+    return None, after
 
 
 def _algebra_verdict(

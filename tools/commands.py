@@ -123,17 +123,23 @@ def _register_export(subparsers: Any) -> None:
 
     p = subparsers.add_parser(
         "export",
-        help="a standard space as a Promela model for SPIN (--spin: run it, compare counts)",
+        help="a standard space as a Promela model for SPIN (--spin: run it, compare) or a "
+        "Quint spec",
         description="Write a standard space (the one `mrtm space` counts, with the same "
-        "options) as a Promela model generated from the rule's definition.  With --spin, "
+        "options) as a Promela model or a Quint spec, generated from the rule's definition.  "
+        "With --spin, "
         "also run SPIN's exhaustive search on it (needs spin and gcc) and mrtm's explorer, "
         "and compare: SPIN's stored states must equal mrtm's distinct states, and its "
         "transitions mrtm's plus one.  Exit 0: written (and the counts agree), 1: the "
         "counts differ, 2: usage error (or spin/gcc missing), 130: interrupted.",
     )
-    p.add_argument("--promela", action="store_true", required=True, help="Promela (SPIN)")
+    lang = p.add_mutually_exclusive_group(required=True)
+    lang.add_argument("--promela", action="store_true", help="a Promela model (for SPIN)")
+    lang.add_argument("--quint", action="store_true", help="a Quint spec (for quint run)")
     space_arguments(p)
-    p.add_argument("-o", "--output", default=STDOUT, help="the .pml file ('-': standard output)")
+    p.add_argument(
+        "-o", "--output", default=STDOUT, help="the .pml/.qnt file ('-': standard output)"
+    )
     p.add_argument("--spin", action="store_true", help="run SPIN on it and compare with mrtm")
     p.add_argument(
         "--traces",
@@ -147,6 +153,39 @@ def _register_export(subparsers: Any) -> None:
     p.set_defaults(func=run_export)
 
 
+def _write(out: Path | None, text: str) -> None:
+    if out is None:
+        sys.stdout.write(text)
+    else:
+        out.write_text(text)
+
+
+def _export_quint(args: argparse.Namespace, out: Path | None) -> int:
+    from mrtm.model.codegen import UncompilableRule
+    from mrtm.reference_impl.commands import space_of
+
+    from .quint import quint_spec
+
+    label, profile, params, _ = space_of(args)
+    if args.rule is not None:
+        raise ConfigError(
+            "--quint takes a built-in --profile (a user rule's Quint trace could not be "
+            "imported back)"
+        )
+    try:
+        spec = quint_spec(profile, params, args.distances[: args.robots], args.max_silent)
+    except UncompilableRule as exc:
+        raise ConfigError(f"cannot export {label}: {exc}") from None
+    _write(out, spec.source)
+    if out is not None:
+        print(
+            f"wrote {out} (module {spec.module}); run it with: quint run {out} --main "
+            f"{spec.module} --backend typescript --out-itf trace.itf.json, then mrtm replay "
+            "trace.itf.json"
+        )
+    return 0
+
+
 def run_export(args: argparse.Namespace) -> int:
     import tempfile
 
@@ -157,6 +196,10 @@ def run_export(args: argparse.Namespace) -> int:
     from .promela import SAFETY, promela_model, run_spin, spin_tools
 
     out = output_file(args.output, "-o")
+    if args.quint:
+        if args.spin or args.traces is not None:
+            raise ConfigError("--spin and --traces go with --promela")
+        return _export_quint(args, out)
     if args.traces is not None and not args.spin:
         raise ConfigError("--traces needs --spin")
     traces = output_dir(args.traces, "--traces") if args.traces is not None else None
@@ -167,10 +210,7 @@ def run_export(args: argparse.Namespace) -> int:
         model = promela_model(profile, params, args.distances[: args.robots], args.max_silent)
     except UncompilableRule as exc:
         raise ConfigError(f"cannot export {label}: {exc}") from None
-    if out is None:
-        sys.stdout.write(model.source)
-    else:
-        out.write_text(model.source)
+    _write(out, model.source)
     if not args.spin:
         return 0
     say = sys.stderr if out is None else sys.stdout

@@ -8,6 +8,7 @@ point, in units of ``1/SCALE``: neither SPIN nor Quint has them.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -31,6 +32,32 @@ class Syntax:
     false: str
     b2i: Callable[[str], str]  # a bool as the integer 0 or 1
     i2b: Callable[[str], str]  # an integer as a bool (nonzero)
+
+
+_NAME = re.compile(r"^([IDECAR])\[([^\]]*)\]$")
+
+
+def reader(
+    sel: dict[str, int], n: int, prefix: str, scalars: dict[str, str]
+) -> Callable[[str], str]:
+    """How a program's inputs and targets are written: an array element (``I[hi, 0,
+    3]``, ``E[hi]``, the selector names bound to robots ``sel``) as an element of the
+    flat working arrays ``{prefix}I``, ``{prefix}D`` ...; any other name through
+    ``scalars``."""
+
+    def ref(name: str) -> str:
+        m = _NAME.match(name)
+        if m is None:
+            return scalars[name]
+        arr, idx = m.group(1), [s.strip() for s in m.group(2).split(",")]
+        at = [sel[s] if s in sel else int(s) for s in idx]
+        if arr == "I":
+            return f"{prefix}I[{(at[0] * n + at[1]) * 5 + at[2]}]"
+        if arr == "D":
+            return f"{prefix}D[{at[0] * n + at[1]}]"
+        return f"{prefix}{arr}[{at[0]}]"
+
+    return ref
 
 
 def fixed(value: float, what: str) -> int:

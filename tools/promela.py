@@ -45,7 +45,7 @@ from mrtm.model.codegen import Program
 from mrtm.model.receipt import initial_schedule
 from mrtm.reference_impl.kernels import traced_programs
 
-from .printing import Syntax, conv, expressions, fixed, target_kind
+from .printing import Syntax, conv, expressions, fixed, reader, target_kind
 
 #: The clock a row is stepped at once the initial timestamp's age is saturated (as
 #: the compiled explorer's FAR).
@@ -79,28 +79,9 @@ def _q(h: int, k: int, n: int) -> int:
     return h * n + k
 
 
-_NAME = re.compile(r"^([IDECAR])\[([^\]]*)\]$")
-
-
-def _reader(sel: dict[str, int], n: int):  # type: ignore[no-untyped-def]
-    """Promela for an input or target name of a traced program (``I[hi, 0, 3]``,
-    ``E[hi]``, ``now`` ...), the selector names bound to robots ``sel``."""
-
-    def ref(name: str) -> str:
-        m = _NAME.match(name)
-        if m is None:
-            return {"now": "wnow", "threshold": "THRESHOLD", "travelled": "0",
-                    "distance": "hbd", "before": "rb", "after": "ra",
-                    "target": "rt"}[name]  # fmt: skip
-        arr, idx = m.group(1), [s.strip() for s in m.group(2).split(",")]
-        at = [sel[s] if s in sel else int(s) for s in idx]
-        if arr == "I":
-            return f"wI[{_q(at[0], at[1], n) * 5 + at[2]}]"
-        if arr == "D":
-            return f"wD[{_q(at[0], at[1], n)}]"
-        return f"w{arr}[{at[0]}]"
-
-    return ref
+#: The scalars a traced program reads or writes, as the model's working variables.
+_SCALARS = {"now": "wnow", "threshold": "THRESHOLD", "travelled": "0", "distance": "hbd",
+            "before": "rb", "after": "ra", "target": "rt"}  # fmt: skip
 
 
 #: Promela's forms: bools are the integers 0 and 1 already.
@@ -119,7 +100,7 @@ PROMELA = Syntax(
 
 def _statements(prog: Program, sel: dict[str, int], n: int, what: str) -> list[str]:
     """Promela statements computing ``prog`` into temporaries, then its stores."""
-    ref = _reader(sel, n)
+    ref = reader(sel, n, "w", _SCALARS)
     values, kinds = expressions(prog, ref, PROMELA, what)
     out = [f"t{k} = {e};" for k, e in enumerate(values)]
     for target, idx in prog.stores:
@@ -544,10 +525,9 @@ def spin_counterexample(  # type: ignore[no-untyped-def]
     """
     from pathlib import Path
 
-    from mrtm.model import Env, Model, state_digest
-    from mrtm.properties.check import Counterexample
-    from mrtm.properties.iteration import IterationModel, Scenario
-    from mrtm.properties.monitors import Monitor
+    from mrtm.model import Env
+    from mrtm.properties.check import counterexample_from_envs
+    from mrtm.properties.iteration import Scenario
     from mrtm.reference_impl.statespace import standard_table
 
     why = spin_tools()
@@ -580,26 +560,11 @@ def spin_counterexample(  # type: ignore[no-untyped-def]
             )
         )
     table = standard_table(distances, n, params.n_treasures)
-    im = IterationModel.of(profile, Scenario("spin", params, table, max_silent=max_silent))
-    mon = Monitor(im.model, properties=[prop], threshold=params.expiration or 0)
-    state = im.init_states()[0]
-    initial, ghost = state, mon.init(state)
-    actions = []
-    for env in envs:
-        for action, nxt in im.steps(state, env):
-            ghost, bad = mon.step(ghost, state, action, nxt)
-            actions.append(action)
-            state = nxt
-            if prop in bad:
-                m = Model(params, profile)
-                digests, s = [], initial
-                for a in actions:
-                    s = m.step(s, a)
-                    digests.append(state_digest(s))
-                return Counterexample(
-                    prop, label or profile.name, params, initial, actions, len(actions) - 1,
-                    digests, "spin", note=f"found by SPIN, {len(envs)} iterations",
-                )  # fmt: skip
+    scenario = Scenario("spin", params, table, max_silent=max_silent)
+    note = f"found by SPIN, {len(envs)} iterations"
+    ce, _ = counterexample_from_envs(profile, scenario, envs, [prop], "spin", note, label)
+    if ce is not None:
+        return ce
     raise SpinError(
         f"SPIN found a violation of {prop} in {len(envs)} iterations that mrtm's monitors "
         "do not see on the same choices: the two models disagree (please report it)"

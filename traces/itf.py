@@ -398,6 +398,10 @@ def load_itf(doc: Any, source: str = "<data>", verify: bool = True) -> Trace:
     compared with the model's (an ITF trace carries each state, an mrtm trace only
     their digests): the first field that differs is the error.
     """
+    from .quint_itf import is_quint_trace, load_quint_trace
+
+    if is_quint_trace(doc):  # Quint's run of a spec mrtm export --quint wrote
+        return load_quint_trace(doc, source)
     try:
         return _load_itf(doc, source, verify)
     except RecursionError:
