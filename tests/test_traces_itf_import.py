@@ -169,8 +169,14 @@ def test_the_cli_imports_replays_and_round_trips(
 #: Generated malformed ITF documents per run (issue 14: >= 500 per CI run).
 FUZZ_CASES = 500
 BASES = ["lww-owner_authority.json", "printed-merge_idempotent.json",
-         "printed-no_permanent_deadlock.json"]  # fmt: skip
-_base_doc = functools.cache(exported)  # built when the fuzzer first draws, not at collection
+         "printed-no_permanent_deadlock.json", "quint"]  # fmt: skip
+QUINT_TRACE = Path(__file__).parent / "data" / "quint-printed-pair.itf.json"
+
+
+@functools.cache  # built when the fuzzer first draws, not at collection
+def _base_doc(name: str) -> dict[str, Any]:
+    # "quint": the committed Quint trace of an exported spec (tests/data/README.md)
+    return json.loads(QUINT_TRACE.read_text()) if name == "quint" else exported(name)
 JUNK = st.one_of(
     st.none(), st.booleans(), st.integers(-3, 2**60), st.floats(allow_nan=False),
     st.text(max_size=4), st.just({"#bigint": "x"}), st.just({"#tup": 1}), st.just({"#map": []}),

@@ -52,6 +52,14 @@ def _bools(x: Any, path: str, source: str, n: int) -> list[bool]:
     return out
 
 
+def _bounded(meta: Any, key: str, lo: int, hi: int, path: str, source: str) -> int:
+    """A field of ``meta``: an integer within what the export writes."""
+    value = _int(_field(meta, key, path, source), f"{path}.{key}", source)
+    if not lo <= value <= hi:
+        raise TraceError(source, f"{path}.{key}", f"{value} is not in {lo}..{hi}")
+    return value
+
+
 def _field(st: Any, key: str, path: str, source: str) -> Any:
     if not isinstance(st, dict) or key not in st:
         raise TraceError(source, path, f"no {key!r}")
@@ -84,16 +92,16 @@ def load_quint_trace(doc: dict[str, Any], source: str = "<data>") -> Trace:
             f"{name!r} is not a built-in profile (a user rule's Quint trace cannot be "
             "re-executed here)",
         )  # fmt: skip
-    n = _int(_field(meta, "robots", mp, source), f"{mp}.robots", source)
-    if not 1 <= n <= 4:
-        raise TraceError(source, f"{mp}.robots", f"{n} robots: the export handles 1 to 4")
-    thr = _int(_field(meta, "threshold", mp, source), f"{mp}.threshold", source)
-    scale = _int(_field(meta, "scale", mp, source), f"{mp}.scale", source)
+    n = _bounded(meta, "robots", 1, 4, mp, source)
+    thr = _bounded(meta, "threshold", -1, 50, mp, source)  # -1: expiry off
+    scale = _bounded(meta, "scale", 1, 10**6, mp, source)
     dists = _list(_field(meta, "distances", mp, source), f"{mp}.distances", source, n)
     distances = [_int(d, f"{mp}.distances[{k}]", source) / scale for k, d in enumerate(dists)]
-    treasures = _int(_field(meta, "treasures", mp, source), f"{mp}.treasures", source)
-    chargers = _int(_field(meta, "chargers", mp, source), f"{mp}.chargers", source)
-    max_silent = _int(_field(meta, "max_silent", mp, source), f"{mp}.max_silent", source)
+    if any(d <= 0 for d in distances):
+        raise TraceError(source, f"{mp}.distances", "a distance is not positive")
+    treasures = _bounded(meta, "treasures", 1, 3, mp, source)
+    chargers = _bounded(meta, "chargers", 1, 2, mp, source)
+    max_silent = _bounded(meta, "max_silent", 0, n, mp, source)
     params = standard_params(n, None if thr < 0 else thr, treasures, chargers)
     pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
     envs = []
