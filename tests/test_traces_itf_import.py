@@ -177,6 +177,8 @@ QUINT_TRACE = Path(__file__).parent / "data" / "quint-printed-pair.itf.json"
 def _base_doc(name: str) -> dict[str, Any]:
     # "quint": the committed Quint trace of an exported spec (tests/data/README.md)
     return json.loads(QUINT_TRACE.read_text()) if name == "quint" else exported(name)
+
+
 JUNK = st.one_of(
     st.none(), st.booleans(), st.integers(-3, 2**60), st.floats(allow_nan=False),
     st.text(max_size=4), st.just({"#bigint": "x"}), st.just({"#tup": 1}), st.just({"#map": []}),
