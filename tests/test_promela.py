@@ -22,6 +22,12 @@ from mrtm.tools.promela import promela_model, run_spin, spin_tools
 needs_spin = pytest.mark.skipif(spin_tools() is not None, reason=f"SPIN: {spin_tools()}")
 
 
+def _profile(name: str):  # type: ignore[no-untyped-def]
+    from mrtm.model import resolve_rule
+
+    return resolve_rule(name) if ":" in name else get_profile(name)
+
+
 def _model(profile: str, n: int, threshold: int | None):  # type: ignore[no-untyped-def]
     return promela_model(get_profile(profile), standard_params(n, threshold), STANDARD_DISTANCES)
 
@@ -113,7 +119,7 @@ def _mrtm_safety(profile: str, n: int, threshold: int, distances) -> tuple[str, 
 
     params = standard_params(n, threshold)
     sc = Scenario("std", params, distance_table(n, [[d] for d in distances[:n]]))
-    im = IterationModel.of(get_profile(profile), sc)
+    im = IterationModel.of(_profile(profile), sc)
     mon = Monitor(im.model, properties=list(promela.SAFETY), threshold=threshold)
     res = bfs(im, mon, None, time.perf_counter() + 3600, 10**7, key=abstract_key(threshold, 0, 0))
     assert res.exhausted
@@ -133,12 +139,17 @@ def _mrtm_safety(profile: str, n: int, threshold: int, distances) -> tuple[str, 
         ("sound", (1.0, 1.0), False),
         ("sound", STANDARD_DISTANCES, False),
         ("lww", STANDARD_DISTANCES, True),
+        # two shipped single-clause mutants: the loser's receipt of a contested pick
+        # keeps its priority, or its timestamp (owner_authority's exception, clause by
+        # clause: an assertion that skipped either check would call them sound)
+        ("mrtm.properties.mutants:loser_priority0", (1.0, 1.0), True),
+        ("mrtm.properties.mutants:loser_no_time", (1.0, 1.0), True),
     ],
 )
 def test_spin_and_mrtm_give_the_same_safety_verdicts(
     profile, distances, violates, tmp_path
 ) -> None:  # type: ignore[no-untyped-def]
-    model = promela_model(get_profile(profile), standard_params(2, 1), distances)
+    model = promela_model(_profile(profile), standard_params(2, 1), distances)
     spin = run_spin(model, str(tmp_path), optimize=False)
     assert tuple(sorted(spin.violated)) == _mrtm_safety(profile, 2, 1, distances)
     assert bool(spin.violated) == violates == (spin.errors > 0)
@@ -173,3 +184,14 @@ def test_spins_counterexamples_replay_in_mrtm(tmp_path, capsys) -> None:  # type
     assert "reproduced" in capsys.readouterr().out
     assert main(["export", "--promela", "--traces", str(tmp_path / "u")]) == 2
     assert "--traces needs --spin" in capsys.readouterr().err
+
+
+def test_refuses_what_fixed_point_would_round() -> None:
+    from mrtm.model import Params
+
+    recharging = Params(n_robots=2, n_treasures=1, n_chargers=1, expiration=1, alpha=0.0,
+                        gamma=0.0, initial_energy=0.1, low_energy=0.2, high_energy=0.3)  # fmt: skip
+    with pytest.raises(ConfigError, match="initial_energy >= low_energy"):
+        promela_model(get_profile("sound"), recharging, (1.0, 0.5))
+    with pytest.raises(ConfigError, match="beyond 1,000,000"):
+        promela_model(get_profile("sound"), standard_params(2, 1), (3_000_000.0, 1.0))

@@ -217,14 +217,19 @@ def run_export(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="mrtm-spin-") as tmp:
         # gcc -O2 takes 4 s to build pan; it pays for itself only on 3 robots or more
         spin = run_spin(model, tmp, args.max_depth, optimize=args.robots >= 3)
-    space = explore_space(profile, params, table, max_silent=args.max_silent)
+    space = explore_space(profile, params, table, max_silent=args.max_silent, max_states=10**8)
+    if space.interrupted:
+        raise KeyboardInterrupt  # a stop, not a disagreement: exit 130
+    if not space.exhausted:
+        raise ConfigError(f"mrtm's explorer stopped at {space.states:,} states: no comparison")
     same = space.exhausted and spin.states == space.states
     same = same and spin.transitions == space.transitions + 1
 
     def per_second(states: int, seconds: float) -> str:
         return f"{states / seconds:,.0f} states/s" if seconds > 0 else "under 0.01 s"
 
-    print(f"{label}, {params.n_robots} robots, threshold {args.threshold}:", file=say)
+    thr = "off" if args.threshold is None else args.threshold
+    print(f"{label}, {params.n_robots} robots, threshold {thr}:", file=say)
     print(
         f"  SPIN: {spin.states:,} states, {spin.transitions:,} transitions, "
         f"{spin.seconds:.2f} s ({per_second(spin.states, spin.seconds)}), "

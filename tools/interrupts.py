@@ -40,6 +40,7 @@ sys.settrace(trace)
 runpy.run_module("mrtm", run_name="__main__", alter_sys=True)
 """
 
+
 def as_at_a_terminal() -> None:
     """A ``preexec_fn``: the child gets the terminal's default SIGINT."""
     # started in the background, the children would inherit an ignored SIGINT

@@ -12,11 +12,15 @@ import re
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from mrtm.model import ConfigError
+from mrtm.model import ConfigError, Params
 from mrtm.model.codegen import Program
 
 #: Fixed point: a float ``x`` is the integer ``x * SCALE``.
 SCALE = 1000
+
+#: The largest float the export accepts: a sum of two stays within 32 bits (Promela's
+#: int) in fixed point.
+LARGEST = 1_000_000
 
 
 @dataclass(frozen=True)
@@ -62,6 +66,11 @@ def reader(
 
 def fixed(value: float, what: str) -> int:
     """``value`` in units of ``1/SCALE``; refused when that is not exact."""
+    if not abs(value) <= LARGEST:
+        raise ConfigError(
+            f"{what} {value!r} is beyond {LARGEST:,}: the export's fixed point (1/{SCALE} in a "
+            "32-bit int) cannot hold it"
+        )
     m = round(value * SCALE)
     if float(m) / SCALE != value:
         raise ConfigError(
@@ -93,6 +102,27 @@ def conv(syntax: Syntax, expr: str, have: str, want: str) -> str:
     raise ConfigError(f"the {syntax.language} export cannot convert a {have} value to {want}")
 
 
+def _exact(
+    op: str,
+    want: str,
+    args: tuple[int, ...],
+    kinds: list[str],
+    consts: dict[int, float],
+    syntax: Syntax,
+    what: str,
+) -> None:
+    """Refuse the float arithmetic fixed point would not give exactly: a product is
+    exact only by a whole-number constant, and a quotient never."""
+    if want != "f":
+        return
+    whole = [a for a in args if a in consts and float(consts[a]).is_integer()]
+    if op == "/" or (op == "*" and not whole):
+        raise ConfigError(
+            f"{what}: a float {'division' if op == '/' else 'product'} of the rule; the "
+            f"{syntax.language} export's fixed point would round it (check this rule with mrtm)"
+        )
+
+
 def expressions(
     prog: Program, ref: Callable[[str], str], syntax: Syntax, what: str
 ) -> tuple[list[str], list[str]]:
@@ -100,14 +130,18 @@ def expressions(
     temporaries ``t0 .. t{k-1}``; ``ref`` writes an input's name."""
     kinds: list[str] = []
     out: list[str] = []
-    for ins in prog.instructions:
+    consts: dict[int, float] = {}  # float constants, by instruction
+    for k, ins in enumerate(prog.instructions):
         op, kind = ins[0], ins[1]
         args = ins[2:]
         if op == "in":
             e = ref(args[0])
+            if kind == "f" and e.lstrip("-").isdigit():  # an input the export fixes
+                consts[k] = int(e) / SCALE
         elif op == "c":
             if kind == "f":
-                e = str(fixed(float.fromhex(args[0]), f"{what}: the constant"))
+                consts[k] = float.fromhex(args[0])
+                e = str(fixed(consts[k], f"{what}: the constant"))
             elif kind == "b":
                 e = syntax.true if args[0] else syntax.false
             else:
@@ -115,10 +149,18 @@ def expressions(
         else:
             a = [f"t{x}" for x in args]
             ak = [kinds[x] for x in args]
+            if "f" in ak or op == "/" or kind == "f":
+                for x in args:
+                    if kinds[x] == "i" and prog.instructions[x][0] != "c":
+                        raise ConfigError(
+                            f"{what}: an integer of the rule (a time, a place) used as a float; "
+                            f"the {syntax.language} export's fixed point could overflow"
+                        )
             if op in ("+", "-", "*", "/"):
                 want = "f" if op == "/" else kind
+                _exact(op, want, args, ak, consts, syntax, what)
                 x, y = (conv(syntax, v, h, want) for v, h in zip(a, ak, strict=True))
-                if want == "f" and op == "*":
+                if want == "f" and op == "*":  # (by a whole number: exact)
                     e = f"(({x} * {y}) / {SCALE})"
                 elif op == "/":
                     e = f"(({x} * {SCALE}) / {y})"
@@ -149,3 +191,16 @@ def expressions(
         kinds.append(kind)
         out.append(e)
     return out, kinds
+
+
+def finite_energy(params: Params, language: str) -> None:
+    """Refuse spaces whose energies change: without drain, and never below the low
+    mark (so nobody recharges), no energy sum is ever made, whose fixed point would
+    differ from the float's (0.1 + 0.1 + 0.1 > 0.3 in floats, not in 1/1000)."""
+    if params.alpha != 0.0 or params.gamma != 0.0:
+        raise ConfigError(f"the {language} export needs a space without drain (alpha = gamma = 0)")
+    if params.initial_energy < params.low_energy:
+        raise ConfigError(
+            f"the {language} export needs initial_energy >= low_energy (robots that recharge "
+            "add energies, which fixed point does not round as floats do)"
+        )

@@ -45,7 +45,7 @@ from mrtm.model.codegen import Program
 from mrtm.model.receipt import initial_schedule
 from mrtm.reference_impl.kernels import traced_programs
 
-from .printing import Syntax, conv, expressions, fixed, reader, target_kind
+from .printing import Syntax, conv, expressions, finite_energy, fixed, reader, target_kind
 
 #: The clock a row is stepped at once the initial timestamp's age is saturated (as
 #: the compiled explorer's FAR).
@@ -61,7 +61,6 @@ _PICK, _IDLE = int(TaskType.GO_TO_PICK), int(TaskType.IDLE)
 _RECHARGING, _DEAD = int(TaskType.RECHARGING), int(TaskType.DEAD)
 
 _FIELDS = ("tk", "lc", "pv", "ag", "pr")  # the integer fields of a receipt, in I's order
-_FLAGS = ("C", "A", "R")
 
 
 @dataclass(frozen=True)
@@ -135,8 +134,7 @@ def promela_model(
     for name in properties:
         if name not in SAFETY:
             raise UnknownNameError("safety property of the Promela export", name, SAFETY)
-    if params.alpha != 0.0 or params.gamma != 0.0:
-        raise ConfigError("the Promela export needs a space without drain (alpha = gamma = 0)")
+    finite_energy(params, "Promela")
     n = params.n_robots
     horizon = params.expiration or 0
     cap = horizon + 1
@@ -144,7 +142,8 @@ def promela_model(
     progs = traced_programs(profile, params)
     nn = n * n
     lines: list[str] = [
-        f"/* mrtm: {profile.name}, {n} robots, 1 treasure, 1 charger, expiration "
+        f"/* mrtm: {profile.name}, {n} robots, {params.n_treasures} treasure(s), "
+        f"{params.n_chargers} charger(s), expiration "
         f"{'off' if params.expiration is None else params.expiration}, at most {max_silent} "
         "silent.  Generated from mrtm.model's rules (python -m mrtm export --promela); "
         "do not edit. */",
@@ -204,7 +203,7 @@ def promela_model(
     # the chargers and the collection at 1.0, standing still 0), as the explorer's
     near = {i: fixed(float(distances[i]), f"robot {i}'s distance") for i in range(n)}
     far = fixed(1.0, "a distance")
-    lines.append(_decode(n, nn))
+    lines.append(_decode(n))
     lines.append(_encode(n, nn))
     # several d_steps (SPIN bounds the length of one); no choice comes between them,
     # so the working variables they pass on are always those of this very pass
@@ -283,12 +282,12 @@ def _assert(name: str, ok: str) -> str:
     return f"assert({tag} != {tag} || ({ok}));"
 
 
-def _own(k: int, n: int, arr: str = "wI") -> int:
+def _own(k: int, n: int) -> int:
     return _q(k, k, n) * 5
 
 
 def _save_pair(i: int, j: int, n: int, properties: Sequence[str]) -> list[str]:
-    if "owner_authority" not in properties:
+    if "owner_authority" not in properties and "no_double_pick" not in properties:
         return []
     out = []
     for h in (i, j):
@@ -306,8 +305,15 @@ def _after_exchange(i: int, j: int, n: int, properties: Sequence[str]) -> list[s
     out = []
     oi, oj = _own(i, n), _own(j, n)
     if "no_double_pick" in properties:
+        # an exchange that changes nothing is no step of the model (IterationModel.steps
+        # drops it), so the monitors do not check after it
+        same = " && ".join(
+            f"wI[{q * 5 + f}] == pI[{q * 5 + f}]" for h in (i, j) for k in range(n)
+            for q in [_q(h, k, n)] for f in range(5)
+        ) + "".join(f" && wD[{_q(h, k, n)}] == pD[{_q(h, k, n)}]" for h in (i, j)
+                    for k in range(n))  # fmt: skip
         both = f"wI[{oi}] == {_PICK} && wI[{oj}] == {_PICK} && wI[{oi + 2}] == wI[{oj + 2}]"
-        out.append(_assert("no_double_pick", f"!({both})"))
+        out.append(_assert("no_double_pick", f"({same}) || !({both})"))
     if "owner_authority" in properties:
         for k in (i, j):
             o = _own(k, n)
@@ -345,7 +351,7 @@ def _state_checks(n: int, properties: Sequence[str]) -> list[str]:
     return out
 
 
-def _decode(n: int, nn: int) -> str:
+def _decode(n: int) -> str:
     """The row into the working variables, at the clock the explorer steps it at."""
     body = ["wnow = FAR;"]
     for h in range(n):

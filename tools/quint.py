@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from mrtm.model import (
     NO_PLACE,
     TRAVEL_TASKS,
-    ConfigError,
     Params,
     Profile,
     TaskType,
@@ -33,7 +32,16 @@ from mrtm.model.codegen import Program
 from mrtm.model.receipt import initial_schedule
 from mrtm.reference_impl.kernels import traced_programs
 
-from .printing import SCALE, Syntax, conv, expressions, fixed, reader, target_kind
+from .printing import (
+    SCALE,
+    Syntax,
+    conv,
+    expressions,
+    finite_energy,
+    fixed,
+    reader,
+    target_kind,
+)
 
 QUINT = Syntax(
     "Quint",
@@ -112,8 +120,7 @@ def quint_spec(
     UncompilableRule
         If a rule uses a construct the trace cannot follow.
     """
-    if params.alpha != 0.0 or params.gamma != 0.0:
-        raise ConfigError("the Quint export needs a space without drain (alpha = gamma = 0)")
+    finite_energy(params, "Quint")
     n = params.n_robots
     name = name or profile.name
     module = "mrtm_" + "".join(c if c.isalnum() else "_" for c in name) + f"_n{n}"
@@ -267,7 +274,10 @@ def _checks(n: int) -> list[str]:
     oi, oj = "((i * " + str(n) + " + i) * 5)", "((j * " + str(n) + " + j) * 5)"
     both = (f"post.I[{oi}] == {_PICK} and post.I[{oj}] == {_PICK} and "
             f"post.I[{oi} + 2] == post.I[{oj} + 2]")  # fmt: skip
-    lines.append(f"    val w1 = {flag(both, 'no_double_pick')}")
+    # an exchange that changes nothing is no step of the model: the monitors skip it
+    lines.append(
+        f"    val w1 = {flag(f'(pre.I != post.I or pre.D != post.D) and {both}', 'no_double_pick')}"
+    )
 
     def authority(k: str, w: str) -> str:
         o = f"(({k} * {n} + {k}) * 5)"
