@@ -57,8 +57,11 @@ def build_parser() -> argparse.ArgumentParser:
 #: Exit codes, for every command: 0 ok, 1 a result differs from what was expected
 #: (a drifted verdict, a violation that did not reproduce), 2 a usage error (bad flag,
 #: bad file, unwritable output, a rule that fails to import), 130 interrupted (Ctrl-C;
-#: what finished is kept), 70 an internal error (a bug in mrtm: please report it).
+#: what finished is kept), 70 an internal error (a bug in mrtm: please report it), 141
+#: standard output closed by its reader (``| head``; nothing is printed).
 EXIT_INTERNAL = 70
+#: Standard output closed by its reader (as a shell reports a process killed by SIGPIPE).
+EXIT_BROKEN_PIPE = 141
 
 
 def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | None = None) -> int:
@@ -84,6 +87,9 @@ def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | No
         return getattr(exc, "exit_code", EXIT_USAGE)
     except KeyboardInterrupt:
         return _stopped(name)
+    except BrokenPipeError:  # `mrtm ... | head`: the reader has what it wanted
+        _quiet_stdout()
+        return EXIT_BROKEN_PIPE
     except OSError as exc:  # a file or folder the user named: unreadable, unwritable, full
         where = f": {exc.filename}" if exc.filename else ""
         _say(f"{name}: error: {exc.strerror or exc}{where}")
@@ -111,6 +117,14 @@ def main(argv: Sequence[str] | None = None, parser: argparse.ArgumentParser | No
             "(a bug in mrtm; MRTM_DEBUG=1 shows the traceback)"
         )
         return EXIT_INTERNAL
+
+
+def _quiet_stdout() -> None:
+    """Point standard output at /dev/null, so that the interpreter's final flush of
+    what is left in its buffer does not raise again on the closed pipe."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
 
 
 def interrupted(argv: Sequence[str] | None = None) -> int:

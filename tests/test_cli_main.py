@@ -251,3 +251,20 @@ def test_an_exception_in_the_users_rule_is_the_rules_fault(
     assert "your rule raised KeyError: 'no such receipt'" in err[0]
     assert f"{tmp_path / module}.py:5" in err[0]
     assert "a bug in mrtm" not in err[0]
+
+
+def test_a_reader_that_stops_early_ends_the_command_quietly() -> None:
+    # `mrtm ... | head`: the pipe is closed before the command writes; it stops with
+    # the shell's SIGPIPE code and says nothing (it used to print "error: Broken pipe")
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mrtm", "export", "--promela", "--robots", "2"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )  # fmt: skip
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 141
+    assert err == ""
