@@ -64,6 +64,24 @@ def reader(
     return ref
 
 
+#: The robot parameters each traced step's programs are selected by (as the kernels
+#: name them).
+SELECTORS = {"expire": ("h",), "merge": ("hi", "hj"), "turn": ("hi",), "heartbeat": ("hi",)}
+
+
+def cases(
+    progs: dict[str, list[tuple[tuple[int, ...], Program]]],
+) -> list[tuple[str, dict[str, int], Program, str]]:
+    """``(function name, selector bound to robots, program, what)`` for every case of
+    :func:`mrtm.reference_impl.kernels.traced_programs`: one function per robot (pair)."""
+    out = []
+    for step, keyed in progs.items():
+        for key, prog in keyed:
+            name = f"{step}_" + "_".join(str(x) for x in key)
+            out.append((name, dict(zip(SELECTORS[step], key, strict=True)), prog, f"{step} {key}"))
+    return out
+
+
 def fixed(value: float, what: str) -> int:
     """``value`` in units of ``1/SCALE``; refused when that is not exact."""
     if not abs(value) <= LARGEST:

@@ -44,12 +44,18 @@ from mrtm.model import (
 from mrtm.model.codegen import Program
 from mrtm.model.receipt import initial_schedule
 from mrtm.reference_impl.kernels import traced_programs
+from mrtm.reference_impl.statespace import FAR  # the clock a saturated row is stepped at
 
-from .printing import Syntax, conv, expressions, finite_energy, fixed, reader, target_kind
-
-#: The clock a row is stepped at once the initial timestamp's age is saturated (as
-#: the compiled explorer's FAR).
-FAR = 1 << 30
+from .printing import (
+    Syntax,
+    cases,
+    conv,
+    expressions,
+    finite_energy,
+    fixed,
+    reader,
+    target_kind,
+)
 
 #: The catalog's safety properties the model asserts, each with the tag its
 #: assertions carry (``assert(T != T || ok)``: pan prints the expression, the tag
@@ -188,13 +194,8 @@ def promela_model(
         "hidden int " + ", ".join(f"t{k}" for k in range(temps)) + ";",
         "",
     ]
-    for step, cases in progs.items():
-        sel_names = {"expire": ("h",), "merge": ("hi", "hj"), "turn": ("hi",),
-                     "heartbeat": ("hi",)}[step]  # fmt: skip
-        for key, prog in cases:
-            sel = dict(zip(sel_names, key, strict=True))
-            name = f"{step}_" + "_".join(str(x) for x in key)
-            lines.append(_inline(name, _statements(prog, sel, n, f"{step} {key}")))
+    for name, sel, prog, what in cases(progs):
+        lines.append(_inline(name, _statements(prog, sel, n, what)))
 
     def travelling(task: str) -> str:
         return " || ".join(f"{task} == {int(t)}" for t in TRAVEL_TASKS)
@@ -460,25 +461,20 @@ def run_spin(
     SpinError
         If spin or gcc is missing, a step fails, or the search was truncated.
     """
-    import subprocess
     from pathlib import Path
 
     why = spin_tools()
     if why is not None:
         raise SpinError(why)
     Path(workdir, "model.pml").write_text(model.source)
-    steps = (
+    steps = [
         ["spin", "-a", "model.pml"],
         ["gcc", "-O2" if optimize else "-O0", "-DSAFETY", "-DNOREDUCE", "-o", "pan", "pan.c"],
         ["./pan", f"-m{max_depth}", "-w24", "-c0"],
-    )
-    out = ""
-    for cmd in steps:
-        r = subprocess.run(cmd, cwd=workdir, capture_output=True, text=True, check=False)
-        out = r.stdout + r.stderr
-        if r.returncode != 0:
-            last = (out.strip().splitlines() or ["(no output)"])[-1]
-            raise SpinError(f"{cmd[0]} failed (exit {r.returncode}): {last}")
+    ]
+    for cmd in steps[:-1]:
+        _run(cmd, workdir)
+    out = _run(steps[-1], workdir)
     if "max search depth too small" in out:
         raise SpinError(f"SPIN's search went deeper than {max_depth} steps: raise the depth")
     got: dict[str, float] = {}

@@ -35,6 +35,7 @@ from mrtm.reference_impl.kernels import traced_programs
 from .printing import (
     SCALE,
     Syntax,
+    cases,
     conv,
     expressions,
     finite_energy,
@@ -170,14 +171,8 @@ def quint_spec(
         "  var meta: Meta",
         "",
     ]
-    for step, cases in progs.items():
-        sel_names = {"expire": ("h",), "merge": ("hi", "hj"), "turn": ("hi",),
-                     "heartbeat": ("hi",)}[step]  # fmt: skip
-        for key, prog in cases:
-            sel = dict(zip(sel_names, key, strict=True))
-            fn = f"{step}_" + "_".join(str(x) for x in key)
-            out.append(_pure_def(fn, prog, sel, n, f"{step} {key}"))
-            out.append("")
+    for fn, sel, prog, what in cases(progs):
+        out += [_pure_def(fn, prog, sel, n, what), ""]
     out += _checks(n)
     body = ["  pure def iterate(w0: W, now: int, silent: int, links: List[bool], "
             "arrivals: List[bool]): W = {"]  # fmt: skip
