@@ -5,9 +5,12 @@ exhaustion under the exact time abstraction (explore.abstract_key), and the same
 scenario explored by the plain BFS (absolute timestamps, never finite) to the depth
 at which the exhaustive search ended.  Prints distinct states, transitions, depth,
 seconds (median of --repeat runs) and states/s; then ``trio`` to a depth, and the
-attempt at exhausting ``trio`` within --trio-cap states.
+attempt at exhausting ``trio`` within --trio-cap states.  Last, where spin and gcc
+are installed, mrtm's compiled explorer and SPIN side by side on the standard pair and
+trio spaces (states, states/s, memory, liveness verdicts: ``bench_spin.spin_table``).
 
     python benchmarks/bench_explore.py [--repeat 3] [--trio-cap 50000]
+        [--spin-profiles sound,authors] [--spin-spaces n2-thr2,n3-thr1,n3-thr2]
 """
 
 from __future__ import annotations
@@ -36,6 +39,8 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--trio-cap", type=int, default=50_000)
+    ap.add_argument("--spin-profiles", default="sound,authors")
+    ap.add_argument("--spin-spaces", default="n2-thr2,n3-thr1,n3-thr2")
     args = ap.parse_args()
     by = {s.scenario.name: s for s in scenarios()}
     pair, trio = by["pair"], by["trio"]
@@ -67,6 +72,19 @@ def main() -> None:
             f"{res.depth:>5} {'yes' if res.exhausted else 'no':>4} {dt:>10.2f} "
             f"{res.states / dt:>9.0f}"
         )
+    from mrtm.tools.promela import spin_tools
+
+    if spin_tools() is not None:
+        print(f"SPIN side by side: skipped ({spin_tools()})")
+        return
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from bench_spin import spin_table
+
+    print("\nmrtm's compiled explorer and SPIN on the standard spaces:")
+    spin_table(args.spin_profiles.split(","), args.spin_spaces.split(","), args.repeat)
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ from typing import Any, Literal
 
 from mrtm.model import (
     Action,
+    ConfigError,
     Env,
     Exchange,
     MergeRule,
@@ -46,6 +47,7 @@ from .clauses import clause_results
 from .explore import (
     Found,
     Graph,
+    Lasso,
     abstract_key,
     bfs,
     class_member,
@@ -567,16 +569,100 @@ def _lassos(im: IterationModel, graph: Graph, props: list[str], threshold: int) 
         lasso = find_lasso(graph, holds)
         if lasso is None:
             continue
-        for repeat in range(1, deadlock_bound(threshold) + n + 3):
-            envs = [*lasso.prefix, *lasso.cycle * repeat]
-            actions = _flatten(im, lasso.initial, envs)
-            mon = Monitor(im.model, [name], [], threshold=threshold)
-            first = run_monitor(mon, lasso.initial, actions).get(name)
-            if first is not None:
-                loop = len(_flatten(im, lasso.initial, envs[: len(envs) - len(lasso.cycle)]))
-                out[name] = Found(name, lasso.initial, tuple(actions), first, len(envs), loop)
-                break
+        found = _unrolled(im, lasso, name, threshold)
+        if found is not None:
+            out[name] = found
     return out
+
+
+def _unrolled(im: IterationModel, lasso: Lasso, name: str, threshold: int) -> Found | None:
+    """``lasso`` with its cycle repeated until the bounded monitor of ``name`` fires
+    (``None``: it never does within ``deadlock_bound + n + 2`` repetitions)."""
+    n = im.model.params.n_robots
+    for repeat in range(1, deadlock_bound(threshold) + n + 3):
+        envs = [*lasso.prefix, *lasso.cycle * repeat]
+        actions = _flatten(im, lasso.initial, envs)
+        mon = Monitor(im.model, [name], [], threshold=threshold)
+        first = run_monitor(mon, lasso.initial, actions).get(name)
+        if first is not None:
+            loop = len(_flatten(im, lasso.initial, envs[: len(envs) - len(lasso.cycle)]))
+            return Found(name, lasso.initial, tuple(actions), first, len(envs), loop)
+    return None
+
+
+def space_lassos(
+    profile: Profile,
+    scenario: Scenario,
+    properties: Sequence[str] = ("no_permanent_deadlock", "eventual_consistency"),
+    threshold: int | None = None,
+    max_states: int = 10**7,
+) -> dict[str, Counterexample]:
+    """The liveness properties of ``properties`` that ``scenario`` breaks forever: its
+    space explored breadth first to exhaustion under the exact time abstraction,
+    then a lasso of :func:`_lassos` per property, as a counterexample that replays.
+
+    The monitors' counters are capped at 1 in the key (the lasso's conditions read
+    only whether they are positive), which keeps the search small and exact.
+
+    Raises
+    ------
+    ConfigError
+        If the space has more than ``max_states`` states.
+    """
+    thr = scenario.params.expiration if threshold is None else threshold
+    thr = thr or 0
+    im = IterationModel.of(profile, scenario)
+    mon = Monitor(im.model, properties=list(properties), threshold=thr)
+    graph = Graph()
+    deadline = time.perf_counter() + 10**9  # counts bound the search, not the clock
+    res = bfs(im, mon, None, deadline, max_states, key=abstract_key(thr, 1, 1), graph=graph)
+    if not res.exhausted:
+        raise ConfigError(f"the space has more than {max_states:,} states: no lasso search")
+    found = _lassos(im, graph, list(properties), thr)
+    label = profile.name
+    return {
+        name: _counterexample(name, (f, scenario.params, "lasso", thr), profile, label)
+        for name, f in found.items()
+    }
+
+
+def lasso_from_envs(
+    profile: Profile,
+    scenario: Scenario,
+    prefix: Sequence[Env],
+    cycle: Sequence[Env],
+    prop: str,
+    method: str,
+    note: str = "",
+    label: str = "",
+) -> Counterexample | None:
+    """Another checker's lasso (the environment choices of its prefix and its cycle, as
+    SPIN's acceptance-cycle trail gives them) run through mrtm's model: the
+    counterexample with the cycle repeated until the bounded monitor of ``prop``
+    fires; ``None`` if the cycle is not one under mrtm's time abstraction (the state
+    after it differs from the state before it) or the monitor never fires."""
+    im = IterationModel.of(profile, scenario)
+    thr = scenario.params.expiration or 0
+    mon = Monitor(im.model, properties=[prop], threshold=thr)
+    key = abstract_key(thr, 1, 1)
+    state = im.init_states()[0]
+    ghost = mon.init(state)
+    keys = []
+    for k, env in enumerate([*prefix, *cycle]):
+        if k == len(prefix):
+            keys.append(key(state, ghost))
+        for action, nxt in im.steps(state, env):
+            ghost, _ = mon.step(ghost, state, action, nxt)
+            state = nxt
+    keys.append(key(state, ghost))
+    if not cycle or keys[0] != keys[1]:
+        return None
+    found = _unrolled(im, Lasso(im.init_states()[0], tuple(prefix), tuple(cycle)), prop, thr)
+    if found is None:
+        return None
+    ce = _counterexample(prop, (found, scenario.params, method, thr), profile, label)
+    ce.note = note
+    return ce
 
 
 def _keep_shortest(

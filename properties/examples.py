@@ -82,3 +82,13 @@ fixed_four = Profile(
     MERGE_RULES["sound"],
     "Sound merge; expiry after 4 iterations whatever the threshold (inexact abstraction).",
 )
+
+
+def _deaf(ops: Ops, a: Any, b: Any, i: Any, j: Any, now: Any) -> Any:
+    # BROKEN on purpose: the schedules never learn anything from a peer, so a robot
+    # believes a stale task of another forever: eventual_consistency's lasso.
+    return a, b
+
+
+#: A rule that never merges (eventual_consistency fails as a lasso, nothing else does).
+deaf = MergeRule("deaf", _deaf, "BROKEN: hears nothing; schedules never learn from a peer.")

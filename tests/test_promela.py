@@ -82,6 +82,7 @@ def test_cli_runs_spin_and_mrtm_side_by_side(tmp_path, capsys) -> None:  # type:
     assert "SPIN: 279 states, 1,623 transitions" in text
     assert "mrtm: 279 states, 1,622 transitions" in text and "agree" in text
     assert "no_double_pick holds" in text
+    assert "liveness verdicts" in text and "no_permanent_deadlock holds" in text
     assert out.read_text().startswith("/* mrtm: sound, 2 robots")
 
 
@@ -89,6 +90,8 @@ def test_cli_says_when_the_counts_differ(tmp_path, capsys, monkeypatch) -> None:
     real = promela.SpinResult(279, 1623, 10, 0, (), 0.1, 1.0, "")
     monkeypatch.setattr(promela, "spin_tools", lambda: None)
     monkeypatch.setattr(promela, "run_spin", lambda *a, **k: dataclasses.replace(real, states=278))
+    live = promela.SpinLiveness((), {}, 0.1, "")
+    monkeypatch.setattr(promela, "run_spin_liveness", lambda *a, **k: live)
     args = ["export", "--promela", "--robots", "2", "--threshold", "2", "-o", str(tmp_path / "m")]
     assert main([*args, "--spin"]) == 1
     assert "DIFFER" in capsys.readouterr().out
@@ -177,11 +180,16 @@ def test_spins_counterexamples_replay_in_mrtm(tmp_path, capsys) -> None:  # type
     args += ["-o", str(tmp_path / "m.pml"), "--spin", "--traces", str(tmp_path / "t")]
     assert main(args) == 0
     written = sorted(p.name for p in (tmp_path / "t").iterdir())
-    assert written == ["spin-printed-no_double_pick.json", "spin-printed-owner_authority.json"]
+    assert written == [
+        "spin-printed-no_double_pick.json",
+        "spin-printed-no_permanent_deadlock.json",  # SPIN's acceptance cycle, as a lasso
+        "spin-printed-owner_authority.json",
+    ]
     capsys.readouterr()
     for name in written:  # the violation reproduces in mrtm's model, at the step recorded
         assert main(["replay", str(tmp_path / "t" / name)]) == 0
-    assert "reproduced" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert "reproduced" in out and "repeat forever" in out
     assert main(["export", "--promela", "--traces", str(tmp_path / "u")]) == 2
     assert "--traces needs --spin" in capsys.readouterr().err
 
@@ -195,3 +203,120 @@ def test_refuses_what_fixed_point_would_round() -> None:
         promela_model(get_profile("sound"), recharging, (1.0, 0.5))
     with pytest.raises(ConfigError, match="beyond 1,000,000"):
         promela_model(get_profile("sound"), standard_params(2, 1), (3_000_000.0, 1.0))
+
+
+def _mrtm_liveness(profile, n: int, threshold: int | None, distances) -> tuple[str, ...]:  # type: ignore[no-untyped-def]
+    """The liveness verdicts of mrtm's explorer: lassos of the exhausted space."""
+    from mrtm.properties.check import space_lassos
+    from mrtm.properties.iteration import Scenario, distance_table
+
+    params = standard_params(n, threshold)
+    sc = Scenario("std", params, distance_table(n, [[d] for d in distances[:n]]))
+    return tuple(sorted(space_lassos(profile, sc, promela.LIVENESS, threshold or 2)))
+
+
+@needs_spin
+@pytest.mark.untraced
+@pytest.mark.parametrize(
+    ("profile", "threshold", "violated"),
+    [
+        # printed deadlocks whatever the threshold (its expiry never frees the treasure);
+        # authors and sound do not, until expiration is off; a rule that never merges
+        # breaks eventual consistency forever, and nothing else
+        ("printed", 1, ("no_permanent_deadlock",)),
+        ("printed", 2, ("no_permanent_deadlock",)),
+        ("authors", 2, ()),
+        ("sound", 2, ()),
+        ("sound", None, ("no_permanent_deadlock",)),
+        ("mrtm.properties.mutants:expired_keeps_claim", 1, ("no_permanent_deadlock",)),
+        ("mrtm.properties.examples:deaf", 1, ("eventual_consistency",)),
+    ],
+)
+def test_spin_and_mrtm_give_the_same_liveness_verdicts(
+    profile, threshold, violated, tmp_path
+) -> None:  # type: ignore[no-untyped-def]
+    rule = _profile(profile)
+    model = promela_model(rule, standard_params(2, threshold), (1.0, 1.0))
+    live = promela.run_spin_liveness(model, str(tmp_path), optimize=False)
+    assert tuple(sorted(live.violated)) == _mrtm_liveness(rule, 2, threshold, (1.0, 1.0))
+    assert tuple(sorted(live.violated)) == violated
+
+
+@needs_spin
+def test_spins_lasso_is_a_lasso_of_mrtms_model(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """SPIN's acceptance cycle of the deaf rule, run through mrtm's model: the state
+    after the cycle equals the state before it, and the bounded monitor fires."""
+    from mrtm.properties import replay_violation
+
+    rule = _profile("mrtm.properties.examples:deaf")
+    params = standard_params(2, 1)
+    ce = promela.spin_counterexample(
+        rule, params, (1.0, 1.0), "eventual_consistency", str(tmp_path), optimize=False
+    )
+    assert ce is not None and ce.loop is not None and 0 < ce.loop < len(ce.actions)
+    assert ce.property == "eventual_consistency" and "found by SPIN" in ce.note
+    assert replay_violation(ce, rule) == ce.step
+    # sound has no such cycle: SPIN finds none
+    sound = promela.spin_counterexample(
+        get_profile("sound"), params, (1.0, 1.0), "eventual_consistency", str(tmp_path),
+        optimize=False,
+    )  # fmt: skip
+    assert sound is None
+
+
+def test_a_trail_without_a_cycle_is_a_disagreement(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """A trail SPIN calls an acceptance cycle but whose cycle mrtm's model does not
+    close (or that marks no cycle) is reported as a disagreement, in one line."""
+    outputs = iter(["", "", "pan:1: acceptance cycle (at depth 6)", "MRTM_ENV 0 1 0 0\n"])
+    monkeypatch.setattr(promela, "spin_tools", lambda: None)
+    monkeypatch.setattr(promela, "_run", lambda cmd, wd: next(outputs))
+    with pytest.raises(promela.SpinError, match="marks no cycle"):
+        promela.spin_counterexample(
+            get_profile("sound"), standard_params(2, 1), (1.0, 1.0), "no_permanent_deadlock",
+            str(tmp_path),
+        )  # fmt: skip
+    cycle = "MRTM_ENV 0 1 0 0\n<<<<<START OF CYCLE>>>>>\nMRTM_ENV 0 0 0 0\n"
+    outputs = iter(["", "", "pan:1: acceptance cycle (at depth 6)", cycle])
+    with pytest.raises(promela.SpinError, match="the two models disagree"):
+        promela.spin_counterexample(
+            get_profile("sound"), standard_params(2, 1), (1.0, 1.0), "no_permanent_deadlock",
+            str(tmp_path),
+        )  # fmt: skip
+
+
+@pytest.mark.slow
+@needs_spin
+def test_spin_and_mrtm_give_the_same_liveness_verdicts_on_the_trio(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """authors on three robots at threshold 1 (mrtm's side: 41 s of its Python
+    explorer; sound's and printed's trio spaces are beyond it in memory).  A relayed
+    receipt is two iterations old at the far end of a line, older than the threshold:
+    it expires there every iteration, and the schedules never agree."""
+    rule = get_profile("authors")
+    model = promela_model(rule, standard_params(3, 1), STANDARD_DISTANCES)
+    live = promela.run_spin_liveness(model, str(tmp_path))
+    assert tuple(sorted(live.violated)) == _mrtm_liveness(rule, 3, 1, STANDARD_DISTANCES)
+    assert live.violated == ("eventual_consistency",)
+
+
+@pytest.mark.slow
+@needs_spin
+@pytest.mark.parametrize(
+    ("profile", "threshold", "prop"),
+    [
+        ("sound", 1, "eventual_consistency"),  # the threshold below the line's diameter
+        ("printed", 1, "no_permanent_deadlock"),
+        ("printed", 2, "no_permanent_deadlock"),
+    ],
+)
+def test_spins_trio_lassos_are_lassos_of_mrtms_model(profile, threshold, prop, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """Where mrtm's Python explorer cannot follow (hundreds of thousands of rows with
+    their ghosts), SPIN's violation is checked the other way: its lasso, run through
+    mrtm's model, closes under the time abstraction and fires the bounded monitor."""
+    from mrtm.properties import replay_violation
+
+    rule = get_profile(profile)
+    ce = promela.spin_counterexample(
+        rule, standard_params(3, threshold), STANDARD_DISTANCES, prop, str(tmp_path)
+    )
+    assert ce is not None and ce.loop is not None and ce.property == prop
+    assert replay_violation(ce, rule) == ce.step

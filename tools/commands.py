@@ -130,7 +130,8 @@ def _register_export(subparsers: Any) -> None:
         "With --spin, "
         "also run SPIN's exhaustive search on it (needs spin and gcc) and mrtm's explorer, "
         "and compare: SPIN's stored states must equal mrtm's distinct states, and its "
-        "transitions mrtm's plus one.  Exit 0: written (and the counts agree), 1: the "
+        "transitions mrtm's plus one; it prints SPIN's safety verdicts (assertions) and "
+        "liveness verdicts (acceptance cycles of the LTL formulas, under -DLIVENESS).  Exit 0: written (and the counts agree), 1: the "
         "counts differ, 2: usage error (or spin/gcc missing), 130: interrupted.",
     )
     lang = p.add_mutually_exclusive_group(required=True)
@@ -144,7 +145,7 @@ def _register_export(subparsers: Any) -> None:
     p.add_argument(
         "--traces",
         help="with --spin: write SPIN's counterexample to each violated property here, as an "
-        "mrtm trace (mrtm replay reproduces it)",
+        "mrtm trace (mrtm replay reproduces it; a liveness one is a lasso)",
     )
     p.add_argument(
         "--max-depth", type=int_in(1000, 1_000_000_000), default=4_000_000,
@@ -193,7 +194,7 @@ def run_export(args: argparse.Namespace) -> int:
     from mrtm.reference_impl.commands import space_of
     from mrtm.reference_impl.statespace import explore_space
 
-    from .promela import SAFETY, promela_model, run_spin, spin_tools
+    from .promela import LIVENESS, SAFETY, promela_model, run_spin, run_spin_liveness, spin_tools
 
     out = output_file(args.output, "-o")
     if args.quint:
@@ -217,6 +218,8 @@ def run_export(args: argparse.Namespace) -> int:
     with tempfile.TemporaryDirectory(prefix="mrtm-spin-") as tmp:
         # gcc -O2 takes 4 s to build pan; it pays for itself only on 3 robots or more
         spin = run_spin(model, tmp, args.max_depth, optimize=args.robots >= 3)
+    with tempfile.TemporaryDirectory(prefix="mrtm-spin-") as tmp:
+        live = run_spin_liveness(model, tmp, LIVENESS, args.max_depth, args.robots >= 3)
     space = explore_space(profile, params, table, max_silent=args.max_silent, max_states=10**8)
     if space.interrupted:
         raise KeyboardInterrupt  # a stop, not a disagreement: exit 130
@@ -242,20 +245,21 @@ def run_export(args: argparse.Namespace) -> int:
         f"({per_second(space.states, space.seconds)})",
         file=say,
     )
-    held = [p for p in SAFETY if p not in spin.violated]
-    print(
-        "  SPIN's safety verdicts: "
-        + ", ".join([*(f"{p} violated" for p in spin.violated), *(f"{p} holds" for p in held)])
-        + f" ({spin.errors:,} failed assertions)",
-        file=say,
-    )
+    def verdicts(names: tuple[str, ...], violated: tuple[str, ...]) -> str:
+        held = [p for p in names if p not in violated]
+        return ", ".join([*(f"{p} violated" for p in violated), *(f"{p} holds" for p in held)])
+
+    print(f"  SPIN's safety verdicts: {verdicts(tuple(SAFETY), spin.violated)} "
+          f"({spin.errors:,} failed assertions)", file=say)  # fmt: skip
+    print(f"  SPIN's liveness verdicts (pan -a, acceptance cycles): "
+          f"{verdicts(LIVENESS, live.violated)} ({live.seconds:.2f} s)", file=say)  # fmt: skip
     print("  agree" if same else "  DIFFER: the two searches found different spaces", file=say)
     if traces is not None:
         from mrtm.traces.format import write_trace
 
         from .promela import spin_counterexample
 
-        for prop in spin.violated:
+        for prop in (*spin.violated, *live.violated):
             with tempfile.TemporaryDirectory(prefix="mrtm-spin-") as tmp:
                 ce = spin_counterexample(
                     profile, params, args.distances[: args.robots], prop, tmp,

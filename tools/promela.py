@@ -30,6 +30,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from mrtm.model import (
     NO_PLACE,
@@ -62,6 +63,14 @@ from .printing import (
 #: names the property).  The monitors' definitions (properties/monitors.py), on the
 #: same small steps: after every exchange, and after every step for the state ones.
 SAFETY = {"no_double_pick": 101, "owner_authority": 102, "charger_exclusive": 103, "no_death": 104}
+
+#: The catalog's liveness properties, as LTL formulas over ghost flags the model
+#: sets at the end of every iteration (the monitors' per-iteration conditions):
+#: ``wait_<i>``, robot ``i`` waited, IDLE under the deadlock condition, through the
+#: iteration; ``disagree``, the links stayed one connected graph, no own task changed
+#: and some schedule shows another robot's task wrongly.  A violation is a cycle on
+#: which the flag holds in every iteration: the lasso ``properties.check`` looks for.
+LIVENESS = ("no_permanent_deadlock", "eventual_consistency")
 
 _PICK, _IDLE = int(TaskType.GO_TO_PICK), int(TaskType.IDLE)
 _RECHARGING, _DEAD = int(TaskType.RECHARGING), int(TaskType.DEAD)
@@ -124,10 +133,15 @@ def promela_model(
     params: Params,
     distances: Sequence[float],
     max_silent: int = 1,
-    properties: Sequence[str] = tuple(SAFETY),
+    properties: Sequence[str] = (*SAFETY, *LIVENESS),
 ) -> PromelaModel:
     """The Promela model of ``profile``'s standard space for ``params`` (robot ``i`` at
     ``distances[i]`` from every treasure, 1.0 from chargers and the collection).
+
+    The liveness properties' ghost flags are state variables only when the model is
+    compiled with ``-DLIVENESS`` (``spin -DLIVENESS -a``), which also brings in their
+    LTL formulas; otherwise they are ``hidden``, so that the safety search's states
+    stay the explorer's rows.
 
     Raises
     ------
@@ -137,9 +151,11 @@ def promela_model(
     UncompilableRule
         If a rule uses a construct the trace cannot follow.
     """
+    known = (*SAFETY, *LIVENESS)
     for name in properties:
-        if name not in SAFETY:
-            raise UnknownNameError("safety property of the Promela export", name, SAFETY)
+        if name not in known:
+            raise UnknownNameError("property of the Promela export", name, known)
+    live = [p for p in LIVENESS if p in properties]
     finite_energy(params, "Promela")
     n = params.n_robots
     horizon = params.expiration or 0
@@ -194,6 +210,21 @@ def promela_model(
         "hidden int " + ", ".join(f"t{k}" for k in range(temps)) + ";",
         "",
     ]
+    if live:
+        lines += [
+            "/* the liveness ghost: state under -DLIVENESS (spin -DLIVENESS -a), else hidden */",
+            "#ifdef LIVENESS",
+            "#define GHOST",
+            "#else",
+            "#define GHOST hidden",
+            "#endif",
+            *(f"GHOST byte wait_{i} = 0;" for i in range(n)),
+            "GHOST byte disagree = 0;",
+            f"hidden byte wB[{n}];  /* own receipt not IDLE after some step of this iteration */",
+            f"hidden byte wP[{n}];  /* own task after the last step */",
+            "hidden byte wT;  /* some own task changed in this iteration */",
+            "",
+        ]
     for name, sel, prog, what in cases(progs):
         lines.append(_inline(name, _statements(prog, sel, n, what)))
 
@@ -215,30 +246,37 @@ def promela_model(
     fmt = " ".join("%d" for _ in shown)
     first = [f'printf("MRTM_ENV {fmt}\\n", {", ".join(shown)});', "decode();"]
     first += [f"expire_{h}();" for h in range(n)] if threshold >= 0 else []
+    if live:
+        first += [f"wB[{k}] = 0; wP[{k}] = wI[{_own(k, n)}];" for k in range(n)] + ["wT = 0;"]
     blocks = [first]
+    after = _ghost_step(n) if live else []
     for i in range(n):
         own = f"wI[{_q(i, i, n) * 5}]"  # its own task after the earlier robots' turns
         arrive = (
             f"if :: arr_{i} && wA[{i}] && ({travelling(own)}) -> wR[{i}] = 1 :: else -> skip fi;"
         )
-        blocks[-1].append(arrive)
+        blocks[-1] += [arrive, *after]
         for j in range(n):
             if j != i:
                 a, b = min(i, j), max(i, j)
                 exchange = [*_save_pair(i, j, n, properties), f"merge_{i}_{j}();"]
                 exchange += _after_exchange(i, j, n, properties)
                 blocks.append([f"if :: l_{a}_{b} -> {' '.join(exchange)} :: else -> skip fi;"])
-                blocks[-1] += _state_checks(n, properties)
+                blocks[-1] += [*_state_checks(n, properties), *after]
         blocks.append([
             f"turn_{i}();",
             *_state_checks(n, properties),
+            *after,
             f"if :: rt == {NO_PLACE} -> hbd = 0 :: rt >= 0 && rt < {params.n_treasures} -> "
             f"hbd = {near[i]} :: else -> hbd = {far} fi;",
             f"heartbeat_{i}();",
             *_state_checks(n, properties),
+            *after,
         ])  # fmt: skip
         blocks.append([])
     stamp = " ".join(f"if :: ns == {k + 1} -> S_{k} = 1 :: else -> skip fi;" for k in range(n))
+    if live:
+        blocks[-1] += _ghost_flags(params, n)
     blocks[-1] += [
         "encode();",
         *(f"arr_{i} = 0;" for i in range(n)),
@@ -274,6 +312,8 @@ def promela_model(
         "  od",
         "}",
     ]
+    if live:
+        lines += ["", "#ifdef LIVENESS", *_formulas(live, n), "#endif"]
     src = "\n".join(lines) + "\n"
     return PromelaModel(src, profile.name, n, params.expiration, cap)
 
@@ -349,6 +389,69 @@ def _state_checks(n: int, properties: Sequence[str]) -> list[str]:
     if "no_death" in properties:
         for k in range(n):
             out.append(_assert("no_death", f"wA[{k}] && wI[{_own(k, n)}] != {_DEAD}"))
+    return out
+
+
+def _ghost_step(n: int) -> list[str]:
+    """The monitors' per-step bookkeeping (``Ghost.busy``, ``task_changed``), after a
+    step that can change an own receipt.  A step that changes nothing (one
+    ``IterationModel.steps`` drops) leaves both as they were, so it may be counted."""
+    return [
+        f"wB[{k}] = (wB[{k}] || wI[{_own(k, n)}] != {_IDLE}); "
+        f"wT = (wT || wI[{_own(k, n)}] != wP[{k}]); wP[{k}] = wI[{_own(k, n)}];"
+        for k in range(n)
+    ]
+
+
+def _ghost_flags(params: Params, n: int) -> list[str]:
+    """The liveness flags at the iteration's end, with the monitors' definitions
+    (``Monitor._end_iteration``): ``wait_i`` is ``idle_wait[i] >= 1``, ``disagree``
+    is a running stable window (``window >= 1``) while ``monitors.agree`` fails."""
+    low = fixed(float(params.low_energy), "the low-energy mark")
+    out = []
+    for i in range(n):
+        o = _own(i, n)
+        # the deadlock condition: some treasure no other alive, talking robot picks
+        orphaned = " || ".join(
+            "(" + " && ".join(
+                f"!(wA[{k}] && !S_{k} && ns != {k + 1} && wI[{_own(k, n)}] == {_PICK} && "
+                f"wI[{_own(k, n) + 2}] == {t})"
+                for k in range(n) if k != i
+            ) + ")" if n > 1 else "1"
+            for t in range(params.n_treasures)
+        )  # fmt: skip
+        out.append(
+            f"wait_{i} = (wA[{i}] && wI[{o}] == {_IDLE} && wE[{i}] >= {low} && !wB[{i}] && "
+            f"({orphaned}));"
+        )
+    wrong = " || ".join(
+        f"wI[{_q(h, m, n) * 5}] != wI[{_own(m, n)}]" for h in range(n) for m in range(n) if h != m
+    ) or "0"
+    out.append(f"disagree = ({_connected(n)} && !wT && ({wrong}));")
+    return out
+
+
+def _connected(n: int) -> str:
+    """The links (``l_a_b``, none touching a silent robot) connect all ``n`` robots:
+    every set of robots with robot 0 but not all of them has a link leaving it."""
+    cuts = []
+    for mask in range(1 << (n - 1)):
+        side = {0} | {k + 1 for k in range(n - 1) if mask >> k & 1}
+        if len(side) == n:
+            continue
+        cross = [f"l_{a}_{b}" for a in range(n) for b in range(a + 1, n) if (a in side) != (b in side)]
+        cuts.append("(" + " || ".join(cross) + ")")
+    return "(" + (" && ".join(cuts) or "1") + ")"
+
+
+def _formulas(live: Sequence[str], n: int) -> list[str]:
+    """The LTL formulas: each flag is false again and again (``[]<> !flag``)."""
+    out = []
+    if "no_permanent_deadlock" in live:
+        each = " && ".join(f"([] (<> (!wait_{i})))" for i in range(n))
+        out.append(f"ltl no_permanent_deadlock {{ {each} }}")
+    if "eventual_consistency" in live:
+        out.append("ltl eventual_consistency { [] (<> (!disagree)) }")
     return out
 
 
@@ -461,20 +564,8 @@ def run_spin(
     SpinError
         If spin or gcc is missing, a step fails, or the search was truncated.
     """
-    from pathlib import Path
-
-    why = spin_tools()
-    if why is not None:
-        raise SpinError(why)
-    Path(workdir, "model.pml").write_text(model.source)
-    steps = [
-        ["spin", "-a", "model.pml"],
-        ["gcc", "-O2" if optimize else "-O0", "-DSAFETY", "-DNOREDUCE", "-o", "pan", "pan.c"],
-        ["./pan", f"-m{max_depth}", "-w24", "-c0"],
-    ]
-    for cmd in steps[:-1]:
-        _run(cmd, workdir)
-    out = _run(steps[-1], workdir)
+    _build(model, workdir, optimize, liveness=False)
+    out = _run(["./pan", f"-m{max_depth}", "-w24", "-c0"], workdir)
     if "max search depth too small" in out:
         raise SpinError(f"SPIN's search went deeper than {max_depth} steps: raise the depth")
     got: dict[str, float] = {}
@@ -489,6 +580,68 @@ def run_spin(
         int(got["states"]), int(got["transitions"]), int(got["depth"]), int(got["errors"]),
         violated, got["seconds"], got["memory_mb"], out,
     )  # fmt: skip
+
+
+@dataclass(frozen=True)
+class SpinLiveness:
+    """What SPIN's acceptance-cycle searches (``pan -a``, one per LTL formula) found."""
+
+    violated: tuple[str, ...]  # the liveness properties with an acceptance cycle
+    states: dict[str, int]  # per property: the states of its product with the claim
+    seconds: float  # pan's elapsed time, all the searches
+    output: str
+
+
+def _build(model: PromelaModel, workdir: str, optimize: bool, liveness: bool) -> None:
+    from pathlib import Path
+
+    why = spin_tools()
+    if why is not None:
+        raise SpinError(why)
+    Path(workdir, "model.pml").write_text(model.source)
+    _run(["spin", *(["-DLIVENESS"] if liveness else []), "-a", "model.pml"], workdir)
+    opt = "-O2" if optimize else "-O0"
+    _run(["gcc", opt, *([] if liveness else ["-DSAFETY"]), "-DNOREDUCE", "-o", "pan", "pan.c"],
+         workdir)  # fmt: skip
+
+
+def run_spin_liveness(
+    model: PromelaModel,
+    workdir: str,
+    properties: Sequence[str] = LIVENESS,
+    max_depth: int = 4_000_000,
+    optimize: bool = True,
+) -> SpinLiveness:
+    """SPIN's search for acceptance cycles of each liveness property's LTL formula
+    (``spin -DLIVENESS -a``, ``pan -a -A -N <property>``: assertions are ignored, they
+    are the safety search's), without fairness: the model is one process whose every
+    iteration lets each robot act, as mrtm's explorer's do.
+
+    Raises
+    ------
+    SpinError
+        If a tool fails, the search was truncated, or the model has no formula for
+        one of ``properties``.
+    """
+    for name in properties:
+        if f"ltl {name} " not in model.source:
+            raise SpinError(f"the model has no LTL formula for {name}")
+    _build(model, workdir, optimize, liveness=True)
+    violated, states, seconds, outs = [], {}, 0.0, []
+    for name in properties:
+        out = _run(["./pan", "-a", "-A", "-N", name, f"-m{max_depth}", "-w24"], workdir)
+        if "max search depth too small" in out:
+            raise SpinError(f"SPIN's search went deeper than {max_depth} steps: raise the depth")
+        m = re.search(_PAN_FIGURES["states"], out)
+        t = re.search(_PAN_FIGURES["seconds"], out)
+        if m is None or t is None:
+            raise SpinError("pan's output has no 'states' or no 'seconds' figure")
+        states[name] = int(m.group(1))
+        seconds += float(t.group(1))
+        if "acceptance cycle" in out:
+            violated.append(name)
+        outs.append(out)
+    return SpinLiveness(tuple(violated), states, seconds, "\n".join(outs))
 
 
 def _run(cmd: list[str], workdir: str) -> str:
@@ -513,43 +666,76 @@ def spin_counterexample(  # type: ignore[no-untyped-def]
     max_depth: int = 4_000_000,
     optimize: bool = True,
 ):
-    """SPIN's shortest counterexample to safety property ``prop`` (pan's iterative
-    shortening of its depth-first search), replayed by ``spin -t``
-    and turned into an mrtm counterexample: the environment choices SPIN made, run
-    through mrtm's model, cut at the first step the monitors flag.  ``None``: SPIN
-    finds no violation.
+    """SPIN's counterexample to property ``prop``, replayed by ``spin -t`` and turned
+    into an mrtm counterexample: the environment choices SPIN made, run through
+    mrtm's model.  ``None``: SPIN finds no violation.
+
+    A safety property: pan's shortest path to a failed assertion (its iterative
+    shortening of the depth-first search), cut at the first step the monitors flag.
+    A liveness property: pan's acceptance cycle, the iterations before SPIN's
+    ``START OF CYCLE`` and the cycle, repeated until the bounded monitor fires (a
+    lasso: ``loop`` marks the cycle).
 
     Raises
     ------
     SpinError
-        If a tool fails, or mrtm's monitors do not see the violation SPIN found on
-        the same choices (the two disagree: a bug in one of them).
+        If a tool fails, or mrtm's model does not see what SPIN found on the same
+        choices (the two disagree: a bug in one of them).
     """
-    from pathlib import Path
-
-    from mrtm.model import Env
-    from mrtm.properties.check import counterexample_from_envs
+    from mrtm.properties.check import counterexample_from_envs, lasso_from_envs
     from mrtm.properties.iteration import Scenario
     from mrtm.reference_impl.statespace import standard_table
 
-    why = spin_tools()
-    if why is not None:
-        raise SpinError(why)
+    live = prop in LIVENESS
     model = promela_model(profile, params, distances, max_silent, (prop,))
-    Path(workdir, "model.pml").write_text(model.source)
-    _run(["spin", "-a", "model.pml"], workdir)
-    # (pan's breadth-first search refuses hidden variables: depth first, with -i, which
-    # searches again for shorter paths to the error until none is left)
-    opt = "-O2" if optimize else "-O0"
-    _run(["gcc", opt, "-DSAFETY", "-DNOREDUCE", "-o", "pan", "pan.c"], workdir)
-    out = _run(["./pan", "-c1", "-i", f"-m{max_depth}", "-w24"], workdir)
-    if "assertion violated" not in out:
-        return None
-    replay = _run(["spin", "-t", "-T", "model.pml"], workdir)
-    n = params.n_robots
+    _build(model, workdir, optimize, liveness=live)
+    if live:
+        out = _run(["./pan", "-a", "-A", f"-m{max_depth}", "-w24"], workdir)
+        if "acceptance cycle" not in out:
+            return None
+    else:
+        # (pan's breadth-first search refuses hidden variables: depth first, with -i,
+        # which searches again for shorter paths to the error until none is left)
+        out = _run(["./pan", "-c1", "-i", f"-m{max_depth}", "-w24"], workdir)
+        if "assertion violated" not in out:
+            return None
+    replay = _run(["spin", *(["-DLIVENESS"] if live else []), "-t", "-T", "model.pml"], workdir)
+    envs, cycle_at = _trail_envs(replay, params.n_robots)
+    table = standard_table(distances, params.n_robots, params.n_treasures)
+    scenario = Scenario("spin", params, table, max_silent=max_silent)
+    if live:
+        if cycle_at is None:
+            raise SpinError("SPIN's trail of an acceptance cycle marks no cycle")
+        note = f"found by SPIN: {cycle_at} iterations, then a cycle of {len(envs) - cycle_at}"
+        lasso = lasso_from_envs(
+            profile, scenario, envs[:cycle_at], envs[cycle_at:], prop, "spin", note, label
+        )
+        if lasso is not None:
+            return lasso
+        what = "a cycle on which the bounded monitor fires"
+    else:
+        note = f"found by SPIN, {len(envs)} iterations"
+        ce, _ = counterexample_from_envs(profile, scenario, envs, [prop], "spin", note, label)
+        if ce is not None:
+            return ce
+        what = "a violation"
+    raise SpinError(
+        f"SPIN found a violation of {prop} in {len(envs)} iterations that mrtm does not see "
+        f"as {what} on the same choices: the two models disagree (please report it)"
+    )
+
+
+def _trail_envs(replay: str, n: int) -> tuple[list[Any], int | None]:
+    """The environment choices ``spin -t`` printed, one per iteration, and how many
+    came before SPIN's ``START OF CYCLE`` mark (``None``: no mark)."""
+    from mrtm.model import Env
+
     pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
-    envs = []
+    envs: list[Any] = []
+    cycle_at = None
     for line in replay.splitlines():
+        if "START OF CYCLE" in line:
+            cycle_at = len(envs)
         if not line.strip().startswith("MRTM_ENV"):
             continue
         vals = [int(x) for x in line.split()[1:]]
@@ -561,13 +747,4 @@ def spin_counterexample(  # type: ignore[no-untyped-def]
                 frozenset() if ns == 0 else frozenset({ns - 1}),
             )
         )
-    table = standard_table(distances, n, params.n_treasures)
-    scenario = Scenario("spin", params, table, max_silent=max_silent)
-    note = f"found by SPIN, {len(envs)} iterations"
-    ce, _ = counterexample_from_envs(profile, scenario, envs, [prop], "spin", note, label)
-    if ce is not None:
-        return ce
-    raise SpinError(
-        f"SPIN found a violation of {prop} in {len(envs)} iterations that mrtm's monitors "
-        "do not see on the same choices: the two models disagree (please report it)"
-    )
+    return envs, cycle_at
