@@ -167,6 +167,23 @@ def test_spin_and_mrtm_give_the_same_safety_verdicts_on_the_trio(profile, tmp_pa
     assert tuple(sorted(spin.violated)) == _mrtm_safety(profile, 3, 1, STANDARD_DISTANCES)
 
 
+@pytest.mark.slow
+@needs_spin
+def test_printeds_trio_violations_found_by_spin_replay_in_mrtm(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """printed's trio space (751,631 states) is beyond mrtm's Python explorer, so its
+    safety verdicts are compared the other way: SPIN finds the double pick and the
+    broken owner authority, and each of its counterexamples is one in mrtm's model."""
+    from mrtm.properties import replay_violation
+
+    rule, params = get_profile("printed"), standard_params(3, 1)
+    spin = run_spin(promela_model(rule, params, STANDARD_DISTANCES), str(tmp_path))
+    assert spin.violated == ("no_double_pick", "owner_authority")
+    for prop in spin.violated:
+        ce = promela.spin_counterexample(rule, params, STANDARD_DISTANCES, prop, str(tmp_path))
+        assert ce is not None and ce.property == prop
+        assert replay_violation(ce, rule) == ce.step
+
+
 def test_unknown_property_names_the_available_ones() -> None:
     from mrtm.model import UnknownNameError
 
