@@ -18,6 +18,7 @@ import sys
 TYPE_CHECKING = False
 if TYPE_CHECKING:
     from collections.abc import Sequence
+    from types import FrameType
 
 EXIT_INTERRUPTED = 130
 #: What an interrupted command's last line ends with, after its name.
@@ -67,9 +68,32 @@ def guard_interrupts() -> None:
     sys.unraisablehook = hook
 
 
-def _on_ctrl_c(signum: int, frame: object) -> None:
+def _on_ctrl_c(signum: int, frame: FrameType | None) -> None:
     _INTERRUPTED[0] = True  # before the unwinding collects what it interrupted
+    if _importing(frame):
+        # An extension module's initialisation can clear an error raised beneath it
+        # (CPython's _elementtree, importing pyexpat while networkx loads, does), and
+        # the Ctrl-C was lost: the command ran on to the end.  Raised again once the
+        # import is over, from the interpreter's own signal machinery.
+        _thread.start_new_thread(_interrupt_soon, ())
+        return
     raise KeyboardInterrupt
+
+
+def _importing(frame: FrameType | None) -> bool:
+    """Does ``frame`` run inside an import (a frame of importlib below it)?"""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _interrupt_soon() -> None:
+    import time
+
+    time.sleep(0.02)
+    _thread.interrupt_main()
 
 
 def is_interrupt(exc: BaseException | None, kind: type[BaseException] | None = None) -> bool:

@@ -211,6 +211,35 @@ def test_a_ctrl_c_a_finalizer_swallows_while_mrtm_loads_is_still_a_stop() -> Non
     assert r.stderr.strip().splitlines() == ["mrtm: interrupted (what finished is kept)"]
 
 
+def test_a_ctrl_c_an_import_swallows_is_raised_once_the_import_is_over(tmp_path: Path) -> None:
+    # the CI pressed Ctrl-C as networkx loaded: CPython's _elementtree, importing
+    # pyexpat beneath its own initialisation, cleared the KeyboardInterrupt, and
+    # `mrtm check` ran to the end (exit 0).  A module that swallows everything while
+    # it is imported stands for that C code: the Ctrl-C must still stop the command.
+    (tmp_path / "swallower.py").write_text(
+        "import os, signal, time\n"
+        "try:\n"
+        "    os.kill(os.getpid(), signal.SIGINT)\n"
+        "    time.sleep(0.3)\n"
+        "except BaseException:\n"
+        "    pass\n"
+    )
+    code = (
+        "import sys, time\n"
+        "from mrtm._stop import guard_interrupts\n"
+        "guard_interrupts()\n"
+        f"sys.path.insert(0, {str(tmp_path)!r})\n"
+        "try:\n"
+        "    import swallower\n"
+        "    time.sleep(2)\n"
+        "    print('ran on')\n"
+        "except KeyboardInterrupt:\n"
+        "    print('stopped')\n"
+    )
+    r = _python(code)
+    assert r.stdout.strip() == "stopped", (r.stdout, r.stderr)
+
+
 def test_what_a_ctrl_c_leaves_half_built_is_collected_quietly() -> None:
     # fault injection found a z3 object whose __init__ the Ctrl-C cut: its finalizer
     # failed ("no attribute 'ctx'") while the interrupt unwound, before any handler ran
