@@ -25,6 +25,10 @@ EXIT_INTERRUPTED = 130
 STOPPED = ": interrupted (what finished is kept)"
 
 _INTERRUPTED: list[bool] = [False]
+#: A Ctrl-C held back while an import runs (:func:`_on_ctrl_c`), not raised yet; and
+#: whether a thread is about to raise it again.
+_PENDING: list[bool] = [False]
+_RETRYING: list[bool] = [False]
 
 
 def launch() -> int:
@@ -34,7 +38,10 @@ def launch() -> int:
         from mrtm.cli import main
     except KeyboardInterrupt:  # Ctrl-C while Python loads mrtm: a clean stop
         return stopped(command_name())
-    return main()
+    code = main()
+    if _PENDING[0]:  # pressed in an import, and the command ended before it was raised
+        return stopped(command_name())
+    return code
 
 
 def guard_interrupts() -> None:
@@ -75,8 +82,12 @@ def _on_ctrl_c(signum: int, frame: FrameType | None) -> None:
         # (CPython's _elementtree, importing pyexpat while networkx loads, does), and
         # the Ctrl-C was lost: the command ran on to the end.  Raised again once the
         # import is over, from the interpreter's own signal machinery.
-        _thread.start_new_thread(_interrupt_soon, ())
+        _PENDING[0] = True
+        if not _RETRYING[0]:
+            _RETRYING[0] = True
+            _thread.start_new_thread(_interrupt_soon, ())
         return
+    _PENDING[0] = False
     raise KeyboardInterrupt
 
 
@@ -93,6 +104,7 @@ def _interrupt_soon() -> None:
     import time
 
     time.sleep(0.02)
+    _RETRYING[0] = False  # the handler, called again, holds it back again if need be
     _thread.interrupt_main()
 
 
