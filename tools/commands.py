@@ -29,6 +29,7 @@ from mrtm.reference_impl.config import PAPER_ITERATIONS, PAPER_TRIALS
 
 def register(subparsers: Any) -> None:
     _register_export(subparsers)
+    _register_explore(subparsers)
     p = subparsers.add_parser(
         "compare",
         help="two rules side by side: property verdicts and Table 2 metrics on the same seeds",
@@ -269,3 +270,80 @@ def run_export(args: argparse.Namespace) -> int:
                 name = f"spin-{label.replace(':', '_').replace('/', '_')}-{prop}.json"
                 print(f"  {prop}: {write_trace(traces / name, ce)}", file=say)
     return 0 if same else 1
+
+
+SCENARIO_NAMES = ("pair", "pair-energy", "trio")
+
+
+def _register_explore(subparsers: Any) -> None:
+    p = subparsers.add_parser(
+        "explore",
+        help="the browser explorer: step through a trace, or choose actions from a scenario",
+        description="Serve a local web page (127.0.0.1) that steps through TRACE (its "
+        "belief table, the exchanges, the monitors; 'replay as' another rule), or, with "
+        "--profile/--rule and --scenario, starts at a checker scenario's initial state and "
+        "lets you choose the next action among the enabled ones.  Every view has a URL.  "
+        "The page loads nothing from the internet.  Ctrl-C stops the server (exit 130); "
+        "2: usage error.",
+    )
+    p.add_argument("trace", nargs="?", metavar="TRACE", help="a trace (mrtm's JSON or ITF)")
+    p.add_argument("--profile", help="the rule: a profile name (a scenario's, or to replay as)")
+    p.add_argument("--rule", help="a user's rule module:attr (a Profile or MergeRule)")
+    p.add_argument(
+        "--scenario", choices=SCENARIO_NAMES,
+        help="explore this checker scenario from its initial state (pair: 2 robots)",
+    )  # fmt: skip
+    p.add_argument(
+        "--port", type=int_in(0, 65535), default=8765, help="the port (8765; 0: any free one)"
+    )
+    p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    p.set_defaults(func=run_explore)
+
+
+def explorer_of(args: argparse.Namespace) -> Any:
+    """The :class:`~mrtm.tools.explorer.Explorer` the options name, every input
+    checked (a bad file, name or combination: one line, before any server starts)."""
+    from mrtm.model import get_profile
+
+    from .explorer import Explorer
+
+    if args.trace is not None:
+        if args.scenario is not None:
+            raise ConfigError("give a TRACE or a --scenario, not both")
+        from mrtm.traces.format import load_trace
+        from mrtm.traces.replay import trace_profile
+
+        trace = load_trace(args.trace)
+        own = trace_profile(trace, args.rule)
+        profile = get_profile(args.profile) if args.profile else own
+        return Explorer(profile, trace=trace)
+    if args.scenario is None:
+        raise ConfigError("give a TRACE to step through, or --scenario pair|pair-energy|trio")
+    if args.rule is not None and args.profile is not None:
+        raise ConfigError("--profile and --rule name the same thing: give one")
+    from mrtm.properties.check import scenarios
+
+    profile = resolve_rule(args.rule) if args.rule else get_profile(args.profile or "sound")
+    search = next(s for s in scenarios() if s.scenario.name == args.scenario)
+    return Explorer(profile, scenario=search.scenario, threshold=search.threshold)
+
+
+def run_explore(args: argparse.Namespace) -> int:
+    import webbrowser
+
+    from .explorer import serve
+
+    explorer = explorer_of(args)
+    try:
+        server = serve(explorer, args.port)
+    except OSError as exc:
+        raise ConfigError(f"--port {args.port}: {exc.strerror or exc}") from None
+    url = f"http://127.0.0.1:{server.server_address[1]}/"
+    print(f"mrtm explore: serving {url} (Ctrl-C stops it)", flush=True)
+    if not args.no_browser:
+        webbrowser.open(url)
+    try:
+        server.serve_forever(poll_interval=0.2)
+    finally:
+        server.server_close()
+    return 0

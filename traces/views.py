@@ -1,0 +1,252 @@
+"""What the browser explorer shows (``mrtm explore``), as data: a run step by step.
+
+A *view* is a JSON-ready dict: per state of a run, the action that led to it, the
+belief table (:func:`mrtm.traces.text.state_cells`: what robot R believes about
+robot S, wrong beliefs marked), the cells that step changed, the properties the
+monitors flag at that step, and for an ``Exchange`` the two robots' copies before
+and after it.  :func:`trace_view` is a replayed trace; :func:`scenario_view` a path
+of actions chosen from a checker scenario's initial state (as in Stateright's
+explorer: the actions enabled in the state reached are offered next).  Everything
+here reads the model; nothing decides a rule again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+from mrtm.model import (
+    Action,
+    ConfigError,
+    Exchange,
+    Model,
+    Receipt,
+    State,
+    TaskType,
+    Tick,
+)
+from mrtm.properties.catalog import ALGEBRA, CATALOG, RUN_PROPERTIES
+from mrtm.properties.monitors import Monitor
+
+from .format import describe_action
+from .replay import Replay
+from .text import cell, disagreements, state_cells
+
+#: The longest path of chosen actions a scenario view follows (a URL stays short).
+MAX_PATH = 400
+
+
+def _receipt(r: Receipt) -> dict[str, Any]:
+    return {
+        "cell": cell(r),
+        "task": TaskType(r.task).name,
+        "priority": r.priority,
+        "timestamp": r.timestamp,
+        "distance": r.distance,
+        "location": r.location,
+        "prev_location": r.prev_location,
+    }
+
+
+def _exchange(pre: State, post: State, ex: Exchange) -> dict[str, Any]:
+    """The two schedules of an exchange, slot by slot: each robot's copy before and
+    after, and which fields the copies differ in (what the rule compared)."""
+    i, j = ex.robot, ex.peer
+    slots = []
+    for m in range(len(pre.robots)):
+        a, b = pre.robots[i].schedule[m], pre.robots[j].schedule[m]
+        fields = [
+            f for f in ("priority", "timestamp", "distance", "task") if _get(a, f) != _get(b, f)
+        ]
+        contested = (
+            a.task == TaskType.GO_TO_PICK
+            and b.task == TaskType.GO_TO_PICK
+            and a.prev_location == b.prev_location
+            and a.robot_id != b.robot_id
+        )
+        slots.append(
+            {
+                "about": m,
+                "before": [_receipt(a), _receipt(b)],
+                "after": [
+                    _receipt(post.robots[i].schedule[m]),
+                    _receipt(post.robots[j].schedule[m]),
+                ],
+                "differ_in": fields,
+                "changed": [post.robots[i].schedule[m] != a, post.robots[j].schedule[m] != b],
+                "contested": contested,
+            }
+        )
+    # a pick conflict shows across slots: the two own receipts on one treasure
+    oi, oj = pre.own(i), pre.own(j)
+    conflict = (
+        oi.task == TaskType.GO_TO_PICK
+        and oj.task == TaskType.GO_TO_PICK
+        and oi.prev_location == oj.prev_location
+    )
+    return {"robots": [i, j], "slots": slots, "pick_conflict": conflict}
+
+
+def _get(r: Receipt, field: str) -> Any:
+    return getattr(r, field)
+
+
+def _robots(s: State) -> list[dict[str, Any]]:
+    return [
+        {
+            "id": k,
+            "own": cell(s.own(k)),
+            "task": TaskType(s.own(k).task).name,
+            "energy": rs.energy,
+            "alive": rs.alive,
+            "silent": rs.silent,
+            "carrying": rs.carrying,
+        }
+        for k, rs in enumerate(s.robots)
+    ]
+
+
+def run_view(
+    model: Model,
+    states: Sequence[State],
+    actions: Sequence[Action],
+    threshold: int | None,
+    first: int | None = None,
+    prop: str | None = None,
+) -> list[dict[str, Any]]:
+    """One entry per state of the run ``states``/``actions`` (``states[k + 1]`` after
+    ``actions[k]``), with every run property's monitor beside it (and the merge law
+    ``prop``, if it is one: broken by the schedules an exchange meets); ``first``: the
+    step at which the run's own property is first violated (marked)."""
+    reach = [prop] if prop in ALGEBRA else []
+    mon = Monitor(model, properties=sorted(RUN_PROPERTIES), reach=reach, threshold=threshold)
+    ghost = mon.init(states[0])
+    out = []
+    it = 0
+    prev_cells: list[list[str]] | None = None
+    for k, s in enumerate(states):
+        bad: list[str] = []
+        action = actions[k - 1] if k else None
+        if action is None:
+            bad = mon.violations_at_start(s)
+        else:
+            ghost, bad = mon.step(ghost, states[k - 1], action, s)
+        cells, marks = state_cells(s)
+        changed = [
+            [prev_cells is not None and prev_cells[r][m] != c for m, c in enumerate(row)]
+            for r, row in enumerate(cells)
+        ]
+        entry: dict[str, Any] = {
+            "step": k - 1,
+            "iteration": it,
+            "clock": s.clock,
+            "action": describe_action(action) if action is not None else "(initial state)",
+            "links": [list(lk) for lk in s.links],
+            "cells": cells,
+            "wrong": marks,
+            "changed": changed,
+            "disagreements": disagreements(s),
+            "violated": sorted(set(bad)),
+            "first_violation": first is not None and k - 1 == first,
+            "robots": _robots(s),
+            "waiting": list(ghost.idle_wait),
+            "stable_window": ghost.window,
+        }
+        if isinstance(action, Exchange):
+            entry["exchange"] = _exchange(states[k - 1], s, action)
+        out.append(entry)
+        prev_cells = cells
+        if isinstance(action, Tick):
+            it += 1
+    return out
+
+
+def descriptions() -> dict[str, str]:
+    """What each property the views flag says (the catalog's words): why a violation
+    is one."""
+    return {p.name: p.doc for p in CATALOG.values() if p.name in RUN_PROPERTIES or p.algebra}
+
+
+def trace_view(rep: Replay, model: Model) -> dict[str, Any]:
+    """The explorer's view of a replayed trace (``model``: the params and profile it
+    was replayed with)."""
+    t = rep.trace
+    threshold = t.threshold if t is not None else model.params.expiration
+    steps = run_view(model, rep.states, rep.actions, threshold, rep.violated_at, rep.property)
+    return {
+        "mode": "trace",
+        "source": t.source if t is not None else "",
+        "profile": rep.profile,
+        "property": rep.property,
+        "verdict": rep.verdict,
+        "violated_at": rep.violated_at,
+        "loop": t.loop if t is not None else None,
+        "n": model.params.n_robots,
+        "treasures": model.params.n_treasures,
+        "chargers": model.params.n_chargers,
+        "notes": list(rep.notes),
+        "descriptions": descriptions(),
+        "steps": steps,
+    }
+
+
+def first_divergence(a: dict[str, Any], b: dict[str, Any]) -> int | None:
+    """The first state index at which two views' belief tables differ (``None``: never,
+    as far as the shorter goes)."""
+    for k, (x, y) in enumerate(zip(a["steps"], b["steps"], strict=False)):
+        if x["cells"] != y["cells"]:
+            return k
+    return None
+
+
+def parse_path(text: str) -> list[int]:
+    """``"0.3.1"`` -> ``[0, 3, 1]``: the indices of chosen actions (one clear line if
+    the text is not that)."""
+    if not text:
+        return []
+    parts = text.split(".")
+    if len(parts) > MAX_PATH or not all(p.isdigit() and len(p) <= 4 for p in parts):
+        raise ConfigError(
+            f"path {text[:40]!r}: expected action indices separated by dots (at most "
+            f"{MAX_PATH}), e.g. 0.3.1"
+        )
+    return [int(p) for p in parts]
+
+
+def scenario_view(
+    model: Model, initial: State, path: Sequence[int], threshold: int | None, name: str
+) -> dict[str, Any]:
+    """The run that chooses action ``path[k]`` among those :meth:`Model.enabled` offers
+    in the k-th state, and what is enabled at its end."""
+    states, actions = [initial], []
+    for k, choice in enumerate(path):
+        offered = model.enabled(states[-1])
+        if not 0 <= choice < len(offered):
+            raise ConfigError(
+                f"path step {k}: action {choice} is not enabled there (0..{len(offered) - 1})"
+            )
+        actions.append(offered[choice])
+        states.append(model.step(states[-1], offered[choice]))
+    enabled = [describe_action(a) for a in model.enabled(states[-1])]
+    return {
+        "mode": "scenario",
+        "scenario": name,
+        "profile": model.profile.name,
+        "n": model.params.n_robots,
+        "treasures": model.params.n_treasures,
+        "chargers": model.params.n_chargers,
+        "path": list(path),
+        "enabled": enabled,
+        "descriptions": descriptions(),
+        "steps": run_view(model, states, actions, threshold),
+    }
+
+
+__all__ = [
+    "MAX_PATH",
+    "first_divergence",
+    "parse_path",
+    "run_view",
+    "scenario_view",
+    "trace_view",
+]
