@@ -12,6 +12,7 @@ charger ``k`` is ``100 + k``, the collection point is ``200``, and "no place"
 
 from __future__ import annotations
 
+import operator
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
@@ -207,7 +208,30 @@ class Schedule:
         return iter(self.receipts)
 
     def replace(self, k: int, receipt: Receipt) -> Schedule:
-        """A copy with robot ``k``'s receipt replaced."""
+        """A copy with robot ``k``'s receipt replaced.
+
+        Raises
+        ------
+        InvalidScheduleError
+            If ``k`` is not a robot of this schedule (``0 .. len - 1``; a negative
+            index is refused too: it would silently mean the last robots).
+
+        Examples
+        --------
+        >>> initial_schedule(2).replace(2, idle_receipt(2))
+        Traceback (most recent call last):
+        ...
+        mrtm.model.errors.InvalidScheduleError: robot 2 is not in this schedule of 2 robots (0..1)
+        """
+        n = len(self.receipts)
+        try:
+            ok = not isinstance(k, bool) and 0 <= operator.index(k) < n
+        except TypeError:  # not an integer (numpy's integers are)
+            ok = False
+        if not ok:
+            raise InvalidScheduleError(
+                f"robot {k!r} is not in this schedule of {n} robots (0..{n - 1})"
+            )
         rs = list(self.receipts)
         rs[k] = receipt
         return Schedule(tuple(rs))

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from .errors import UnknownNameError
+from .errors import InvalidScheduleError, UnknownNameError
 from .ops import Ops
 from .receipt import NO_PLACE, NO_TIME, Receipt, Schedule, TaskType, idle_receipt
 from .rule_parts import (
@@ -61,7 +61,19 @@ class MergeRule:
     doc: str
 
     def combine(self, ops: Ops, a: Schedule, b: Schedule, now: Any) -> Schedule:
-        """The binary schedule merge as a third party would compute it: ``a``'s result."""
+        """The binary schedule merge as a third party would compute it: ``a``'s result.
+
+        Raises
+        ------
+        InvalidScheduleError
+            If the two schedules are of different sizes (one receipt per robot: two
+            robots of one swarm always hold the same number).
+        """
+        if len(a) != len(b):
+            raise InvalidScheduleError(
+                f"cannot merge a schedule of {len(a)} robots with one of {len(b)}: "
+                "both hold one receipt per robot of the same swarm"
+            )
         return self.merge(ops, a, b, None, None, now)[0]
 
 

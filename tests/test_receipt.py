@@ -76,3 +76,21 @@ def test_movement_target_only_while_travelling():
     ) == charger(1)
     for t in (TaskType.IDLE, TaskType.RECHARGING, TaskType.WAIT_FOR_RECHARGING, TaskType.DEAD):
         assert movement_target(Receipt(t, charger(1), 0, charger(1), 0, 1, 0.0)) == NO_PLACE
+
+
+def test_a_learners_slips_get_a_clear_message() -> None:
+    """Issue 13: Schedule.replace with a robot that is not there, and merging schedules
+    of different sizes, said "list assignment index out of range" and "zip() argument 2
+    is longer than argument 1"."""
+    import numpy as np
+    import pytest
+
+    from mrtm.model import MERGE_RULES, PY, InvalidScheduleError, initial_schedule
+
+    s = initial_schedule(2)
+    for bad in (2, -1, True, "0"):
+        with pytest.raises(InvalidScheduleError, match=r"not in this schedule of 2 robots \(0\.\.1\)"):
+            s.replace(bad, s[0])  # type: ignore[arg-type]
+    assert s.replace(np.int64(1), s[1]) == s  # numpy's integers are robots too
+    with pytest.raises(InvalidScheduleError, match="a schedule of 2 robots with one of 3"):
+        MERGE_RULES["sound"].combine(PY, s, initial_schedule(3), 0)
