@@ -303,3 +303,24 @@ def test_the_command_offers_every_checker_scenario() -> None:
     from mrtm.tools.commands import SCENARIO_NAMES
 
     assert sorted(SCENARIO_NAMES) == sorted(SCENARIOS)
+
+
+def test_ctrl_c_stops_the_server_cleanly() -> None:
+    import signal
+    import sys
+
+    trace = str(corpus_dir() / "printed-no_double_pick.json")
+    p = subprocess.Popen(
+        [sys.executable, "-m", "mrtm", "explore", trace, "--no-browser", "--port", "0"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert p.stdout is not None
+    line = p.stdout.readline()  # printed once the port is bound
+    url = re.search(r"http://127\.0\.0\.1:\d+/", line)
+    assert url is not None, line
+    status, view = _get(url.group(0) + "api/view")
+    assert status == 200 and view["violated_at"] == 8
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=30)
+    assert p.returncode == 130
+    assert err.strip().splitlines()[-1] == "mrtm explore: interrupted (what finished is kept)"
