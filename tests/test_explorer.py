@@ -277,25 +277,30 @@ def test_the_corpus_manifest_names_the_traces_the_explorer_is_tested_on() -> Non
     assert set(BROWSER_TRACES) <= names
 
 
-@pytest.mark.slow
-def test_find_a_counterexample_loads_the_checkers_trace() -> None:
-    """The scenario page's button: printed's double pick is found, as a trace whose
-    view marks the violation; sound has none."""
-    found = _scenario_explorer("pair", "printed").find(["no_double_pick"])
-    assert found["found"] and found["property"] == "no_double_pick"
-    view = found["view"]
-    at = view["violated_at"]
-    assert at is not None and "no_double_pick" in view["steps"][at + 1]["violated"]
-    assert _scenario_explorer("pair", "sound").find(["no_double_pick"]) == {
-        "found": False,
-        "checked": ["no_double_pick"],
-    }
+def test_find_from_here_gives_the_shortest_path_to_a_violation() -> None:
+    """The scenario page's button: breadth first from the state shown, a count budget.
+    printed double-picks four actions from the start; from two actions in, the found
+    path extends those two; sound breaks no safety property within the budget."""
+    ex = _scenario_explorer("pair", "printed")
+    found = ex.find({})
+    assert found == {"found": True, "path": found["path"], "property": "no_double_pick"}
+    view = ex.view({"path": ".".join(map(str, found["path"]))})
+    assert view["steps"][-1]["violated"] == ["no_double_pick"]
+    assert all("no_double_pick" not in s["violated"] for s in view["steps"][:-1])
+    later = ex.find({"path": ".".join(map(str, found["path"][:2]))})
+    assert later["path"][:2] == found["path"][:2] and len(later["path"]) == len(found["path"])
+    sound = _scenario_explorer("pair", "sound").find({})
+    assert sound == {"found": False, "states": 20_000, "exhausted": False}
+    with pytest.raises(ConfigError, match="from a scenario"):
+        _trace_explorer("printed-no_double_pick.json").find({})
 
 
 @pytest.mark.parametrize("server", [_scenario_explorer("pair")], indirect=True)
 def test_a_bad_request_to_find_is_one_line(server: Any) -> None:
     status, err = _get(_url(server, "api/find?properties=nope"))
     assert status == 400 and "available=" in err["error"] and "\n" not in err["error"]
+    status, err = _get(_url(server, "api/find?path=0.99"))
+    assert status == 400 and "path step 1" in err["error"]
 
 
 def test_the_command_offers_every_checker_scenario() -> None:

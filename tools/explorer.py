@@ -86,32 +86,24 @@ class Explorer:
         view["profiles"] = profile_names()
         return view
 
-    def find(self, properties: list[str] | None = None) -> dict[str, Any]:
-        """Run the checker on the scenario's rule (``properties``: the catalog's, or
-        these) and return the first counterexample's view (``{"found": False}`` if
-        every property holds at the check's budget)."""
+    def find(self, query: dict[str, str]) -> dict[str, Any]:
+        """From the state the page shows, the shortest continuation to a violation
+        (:func:`mrtm.traces.views.find_from`; a scenario only: a trace's violation is
+        already in it)."""
         from mrtm.model import Model
-        from mrtm.properties import check
-        from mrtm.traces.format import load_trace, write_trace
-        from mrtm.traces.replay import replay
-        from mrtm.traces.views import trace_view
+        from mrtm.traces.views import find_from, parse_path
 
-        report = check(self.profile, properties=properties, budget=20.0, settings="ci")
-        for v in report.verdicts:
-            if (
-                v.verdict == "violated"
-                and v.counterexample is not None
-                and v.counterexample.actions
-            ):
-                import tempfile
-                from pathlib import Path
-
-                with tempfile.TemporaryDirectory() as tmp:
-                    trace = load_trace(write_trace(Path(tmp) / "ce.json", v.counterexample))
-                rep = replay(trace, self.profile)
-                view = trace_view(rep, Model(trace.params, self.profile))
-                return {"found": True, "property": v.property, "view": view}
-        return {"found": False, "checked": [v.property for v in report.verdicts]}
+        if self.scenario is None:
+            raise ConfigError("find works from a scenario's state (mrtm explore --scenario)")
+        model = Model(self.scenario.params, self.profile)
+        props = query.get("properties")
+        return find_from(
+            model,
+            model.init_states()[0],
+            parse_path(query.get("path", "")),
+            self.threshold,
+            properties=props.split(",") if props else None,
+        )
 
 
 def make_handler(explorer: Explorer) -> type[BaseHTTPRequestHandler]:
@@ -142,8 +134,7 @@ def make_handler(explorer: Explorer) -> type[BaseHTTPRequestHandler]:
                 elif url.path == "/api/view":
                     self._json(HTTPStatus.OK, explorer.view(query))
                 elif url.path == "/api/find":
-                    props = query.get("properties")
-                    self._json(HTTPStatus.OK, explorer.find(props.split(",") if props else None))
+                    self._json(HTTPStatus.OK, explorer.find(query))
                 else:
                     self._json(HTTPStatus.NOT_FOUND, {"error": f"no such page: {url.path}"})
             except (MrtmError, ValueError) as exc:

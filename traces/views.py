@@ -35,6 +35,16 @@ from .text import cell, disagreements, state_cells
 #: The longest path of chosen actions a scenario view follows (a URL stays short).
 MAX_PATH = 400
 
+#: The run properties that need no fairness: what a free choice of actions can break.
+SAFETY = tuple(sorted(p for p in RUN_PROPERTIES if CATALOG[p].kind == "always"))
+
+#: Said on every scenario view: its monitors see actions chosen freely.
+FREE_CHOICE = (
+    "you choose the actions freely: the monitors of eventual_consistency and "
+    "no_permanent_deadlock assume every robot acts in every iteration (the checkers' "
+    "fairness), so here they can flag a run no fair schedule makes (ticking without acting)"
+)
+
 
 def _receipt(r: Receipt) -> dict[str, Any]:
     return {
@@ -237,12 +247,68 @@ def scenario_view(
         "chargers": model.params.n_chargers,
         "path": list(path),
         "enabled": enabled,
+        "notes": [FREE_CHOICE],
         "descriptions": descriptions(),
         "steps": run_view(model, states, actions, threshold),
     }
 
 
+def find_from(
+    model: Model,
+    initial: State,
+    path: Sequence[int],
+    threshold: int | None,
+    max_states: int = 20_000,
+    properties: Sequence[str] | None = None,
+) -> dict[str, Any]:
+    """The shortest continuation of ``path`` (breadth first over :meth:`Model.enabled`,
+    with the run properties' monitors) to a step that violates one of
+    ``properties`` (default: the safety ones, :data:`SAFETY`: the free choice of
+    actions here has no fairness, so a liveness monitor would flag a run in which the
+    robots simply never act; ``mrtm check`` decides those under its fairness).  The budget is a count of distinct
+    (state, monitor) pairs, never time, so the answer is the same on any machine:
+    ``{"found": True, "path": [...], "property": name}``, or ``{"found": False,
+    "states": k, "exhausted": bool}`` (exhausted: no violation is reachable at all)."""
+    props = sorted(SAFETY if properties is None else properties)
+    unknown = [p for p in props if p not in RUN_PROPERTIES]
+    if unknown:
+        raise ConfigError(
+            f"unknown run property {unknown[0]!r}; available={sorted(RUN_PROPERTIES)}"
+        )
+    mon = Monitor(model, properties=props, threshold=threshold)
+    state, ghost = initial, mon.init(initial)
+    for k, choice in enumerate(path):
+        offered = model.enabled(state)
+        if not 0 <= choice < len(offered):
+            raise ConfigError(f"path step {k}: action {choice} is not enabled there")
+        nxt = model.step(state, offered[choice])
+        ghost, _ = mon.step(ghost, state, offered[choice], nxt)
+        state = nxt
+    seen = {(state, ghost)}
+    frontier: list[tuple[State, Any, tuple[int, ...]]] = [(state, ghost, ())]
+    while frontier:
+        nxt_frontier = []
+        for s, g, suffix in frontier:
+            for idx, action in enumerate(model.enabled(s)):
+                post = model.step(s, action)
+                g2, bad = mon.step(g, s, action, post)
+                hit = [p for p in props if p in bad]
+                if hit:
+                    return {"found": True, "path": [*path, *suffix, idx], "property": hit[0]}
+                if (post, g2) in seen:
+                    continue
+                if len(seen) >= max_states:
+                    return {"found": False, "states": len(seen), "exhausted": False}
+                seen.add((post, g2))
+                nxt_frontier.append((post, g2, (*suffix, idx)))
+        frontier = nxt_frontier
+    return {"found": False, "states": len(seen), "exhausted": True}
+
+
 __all__ = [
+    "FREE_CHOICE",
+    "SAFETY",
+    "find_from",
     "MAX_PATH",
     "first_divergence",
     "parse_path",

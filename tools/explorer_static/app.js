@@ -68,7 +68,8 @@ function draw() {
     summary += `; replayed as ${view.profile} (the trace's rule: ${view.compared_with}); ` +
       (view.diverges_at === null ? "the beliefs never diverge" : `the beliefs diverge at state ${view.diverges_at}`);
   }
-  document.getElementById("summary").textContent = summary + ` (${view.n} robots, ${view.treasures} treasure(s), ${view.chargers} charger(s))`;
+  document.getElementById("summary").textContent = summary + ` (${view.n} robots, ${view.treasures} treasure(s), ${view.chargers} charger(s))` +
+    (view.notes && view.notes.length ? `. Note: ${view.notes.join("; ")}.` : "");
   document.getElementById("position").textContent = `${step} / ${last}`;
   const scrub = document.getElementById("scrubber");
   scrub.max = String(last);
@@ -227,14 +228,18 @@ document.getElementById("back").addEventListener("click", () => {
 });
 document.getElementById("find").addEventListener("click", async () => {
   const button = document.getElementById("find");
-  button.disabled = true; button.textContent = "checking...";
-  const res = await fetch("/api/find");
+  button.disabled = true; button.textContent = "searching...";
+  const res = await fetch(`/api/find?path=${view.path.join(".")}`);
   const data = await res.json();
-  button.disabled = false; button.textContent = "find a counterexample";
+  button.disabled = false; button.textContent = "find a counterexample from here";
   if (!res.ok) { showError(data.error); return; }
-  if (!data.found) { showError(`no counterexample: ${data.checked.join(", ")} hold at the check's budget`); return; }
-  view = data.view; step = view.violated_at === null ? 0 : view.violated_at + 1;
-  draw();
+  if (!data.found) {
+    showError(data.exhausted
+      ? `no violation is reachable from here (all ${data.states} states searched)`
+      : `no violation within ${data.states} states from here (the search's budget; not exhaustive)`);
+    return;
+  }
+  setHash({ path: data.path.join(".") });
 });
 document.addEventListener("keydown", (e) => {
   if (e.target.tagName === "SELECT") return;
