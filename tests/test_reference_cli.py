@@ -128,3 +128,102 @@ def test_reproduce_writes_everything_and_resumes(tmp_path):
     assert keys == {(e, k) for e in (1, 5) for k in range(3)}
     again = mrtm(*args[:-4], "--trials", "3", "--out", str(out), "--no-plot").stdout
     assert again.splitlines()[0] == "Experiment 1 (T=5, expiration on, range 0.5), 3 trials"
+
+
+# ------------------------------------------------------------------- pictures
+
+
+def _kept_figures(monkeypatch):
+    """The matplotlib figures the renderers close, kept so that their artists can be read."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    kept = []
+    close = plt.close
+
+    def keep(fig=None):
+        kept.append(fig)
+        close(fig)
+
+    monkeypatch.setattr(plt, "close", keep)
+    return kept
+
+
+def _crowded_run(iterations=40, every=10):
+    """A short run whose last poses put four of the five robots on one spot (as at a
+    charger) and the fifth near them: the worst case for labels."""
+    from mrtm.reference_impl.config import SimConfig
+    from mrtm.reference_impl.fast import simulate_fast
+
+    result = simulate_fast(SimConfig(n_robots=5, iterations=iterations, seed=3), record_every=every)
+    result.poses[-1, 0, :] = [-1.25, -1.25, -1.25, -1.25, -1.2]
+    result.poses[-1, 1, :] = [0.7, 0.7, 0.7, 0.7, 0.72]
+    return result
+
+
+def _renderer(fig):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    return FigureCanvasAgg(fig).get_renderer()  # a closed figure has lost its canvas
+
+
+def _label_boxes(fig):
+    from matplotlib.text import Annotation
+
+    from mrtm.reference_impl.render import label_box
+
+    renderer = _renderer(fig)
+    (ax,) = fig.axes
+    labels = [t for t in ax.texts if isinstance(t, Annotation)]
+    return labels, [label_box(t, renderer) for t in labels]
+
+
+def _overlapping(boxes):
+    return [(a, b) for a in range(len(boxes)) for b in range(a) if boxes[a].overlaps(boxes[b])]
+
+
+def test_simulate_png_labels_never_overlap(tmp_path, monkeypatch):
+    from matplotlib.text import Text
+
+    from mrtm.reference_impl.render import render_png
+
+    kept = _kept_figures(monkeypatch)
+    result = _crowded_run()
+    render_png(result, tmp_path / "run.png", lambda it, poses: [], 10)
+    (fig,) = kept
+    labels, boxes = _label_boxes(fig)
+    assert [t.get_text().split(":")[0] for t in labels] == ["0", "1", "2", "3", "4"]
+    assert _overlapping(boxes) == []
+    # the bare text extents too (what a reader sees), and every label is drawn large
+    renderer = _renderer(fig)
+    assert _overlapping([Text.get_window_extent(t, renderer) for t in labels]) == []
+    assert all(t.get_fontsize() >= 10 for t in labels)
+    # the labels sit near their robots: within 200 points
+    for t in labels:
+        assert max(abs(v) for v in t.get_position()) <= 200
+
+
+def test_simulate_gif_is_large_and_its_labels_never_overlap(tmp_path, monkeypatch):
+    from PIL import Image
+
+    from mrtm.reference_impl import render
+
+    kept = _kept_figures(monkeypatch)
+    frames = []
+    place = render.place_labels
+
+    def place_and_measure(ax, labels, renderer):  # every frame's boxes, once placed
+        place(ax, labels, renderer)
+        frames.append([render.label_box(t, renderer) for t in labels])
+
+    monkeypatch.setattr(render, "place_labels", place_and_measure)
+    render.render_gif(_crowded_run(), tmp_path / "run.gif", lambda it, poses: [], 10)
+    assert len(frames) >= 5 and all(_overlapping(boxes) == [] for boxes in frames)
+    with Image.open(tmp_path / "run.gif") as im:
+        assert im.size[0] >= 1000 and im.size[1] >= 600
+    (fig,) = kept
+    (ax,) = fig.axes
+    assert ax.title.get_fontsize() >= 11 and ax.xaxis.label.get_fontsize() >= 10
+    assert ax.get_xlabel() == "x (m)" and ax.get_ylabel() == "y (m)"
