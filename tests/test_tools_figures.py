@@ -64,6 +64,45 @@ def short_trials(monkeypatch: pytest.MonkeyPatch) -> list[tuple[list[int], int, 
     return calls
 
 
+# ------------------------------------------------------------- chapter 1
+
+
+def _contrast(a: Any, b: Any) -> float:
+    """WCAG 2's contrast ratio of two RGBA colours."""
+
+    def luminance(rgba: Any) -> float:
+        r, g, b = (c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4 for c in rgba[:3])
+        return 0.2126 * r + 0.7152 * g + 0.0722 * b
+
+    hi, lo = sorted((luminance(a), luminance(b)), reverse=True)
+    return (hi + 0.05) / (lo + 0.05)
+
+
+def test_gossip_text_reads_on_its_cell_and_the_colour_bar_counts_whole_iterations(
+    tmp_path: Path, drawn: list[Any]
+) -> None:
+    from matplotlib.colors import to_rgba
+
+    figures.make_figures(tmp_path, ["gossip.png"])
+    (fig,) = drawn
+    *panels, bar = fig.axes
+    assert len(panels) == 3
+    ticks = [t.get_text() for t in bar.get_yticklabels()]
+    assert ticks == ["1", "2", "3", "4", "5"]
+    assert bar.get_ylabel() == "age of the news (iterations)"
+    for ax in panels:
+        (image,) = ax.images
+        for text in ax.texts:
+            x, y = (round(v) for v in text.get_position())
+            cell = image.cmap(image.norm(image.get_array()[y][x]))
+            assert int(text.get_text()) == image.get_array()[y][x]
+            # the digit contrasts with its cell at least as WCAG AA asks of text (4.5:1)
+            assert _contrast(to_rgba(text.get_color()), cell) >= 4.5, (text, cell)
+            assert text.get_fontsize() >= 10
+    assert figures.text_color(to_rgba("#fde725")) == "black"  # viridis' yellow
+    assert figures.text_color(to_rgba("#440154")) == "white"  # viridis' purple
+
+
 # ------------------------------------------------------------- chapter 3
 
 

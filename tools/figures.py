@@ -89,20 +89,36 @@ def gossip(path: Path) -> None:
     }
     ages = {title: staleness(n, links) for title, links in graphs.items()}
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.4))
+    cmap = plt.get_cmap("viridis_r")  # perceptually uniform, readable with colour-blindness
     for ax, (title, age) in zip(axes, ages.items(), strict=True):
-        im = ax.imshow(age, cmap="viridis_r", vmin=1, vmax=n)
+        im = ax.imshow(age, cmap=cmap, vmin=1, vmax=n)
         for h in range(n):
             for k in range(n):
-                ax.text(k, h, str(age[h][k]), ha="center", va="center", color="w", fontsize=10)
+                cell = cmap(im.norm(age[h][k]))
+                ax.text(k, h, str(age[h][k]), ha="center", va="center", fontsize=11,
+                        color=text_color(cell))  # fmt: skip
         ax.set_xticks(range(n))
         ax.set_yticks(range(n))
         ax.set_xlabel("about robot k (its receipt)")
         ax.set_ylabel("held by robot h")
-        ax.set_title(title, fontsize=10)
-    fig.colorbar(im, ax=axes, shrink=0.8, label="age of the news (iterations)")
+        ax.set_title(title, fontsize=11)
+    # ages are whole iterations: one tick per age, no fractions
+    bar = fig.colorbar(im, ax=axes, shrink=0.8, ticks=range(1, n + 1))
+    bar.set_label("age of the news (iterations)")
     fig.suptitle("How old is what h knows about k?  sound profile, links fixed, after 8 iterations")
     fig.savefig(path, dpi=100, bbox_inches="tight")
     plt.close(fig)
+
+
+def text_color(rgba: Sequence[float]) -> str:
+    """Black on a light background, white on a dark one, by the background's relative
+    luminance (WCAG 2: the threshold where both give the same contrast ratio)."""
+
+    def linear(c: float) -> float:
+        return c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
+
+    r, g, b = (linear(c) for c in rgba[:3])
+    return "black" if 0.2126 * r + 0.7152 * g + 0.0722 * b > 0.179 else "white"
 
 
 # ------------------------------------------------------------- chapter 2
