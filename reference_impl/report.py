@@ -13,6 +13,18 @@ from .sim import METRICS
 
 #: Cells further than this many standard errors from the paper's mean are flagged.
 Z_LIMIT = 3.0
+#: The unit of each counter on the y axis of :func:`plot`.  The times count, over the
+#: five robots, the iterations a robot stayed in that task (one per robot and iteration).
+UNITS = {
+    "dist": "metres, all robots",
+    "goto": "robot-iterations",
+    "wait": "robot-iterations",
+    "recharging": "robot-iterations",
+    "treasure": "treasures, all robots",
+}
+#: Ours and the paper's, from the Okabe-Ito palette (distinct with colour-blindness);
+#: the markers differ as well (circle, square).
+OURS, PAPER = "#0072B2", "#D55E00"
 
 
 def report_dict(
@@ -98,7 +110,7 @@ def plot(cells: Sequence[Cell], results: Sequence[TrialResult], path: Path, titl
                 c.mean,
                 yerr=c.std,
                 fmt="o",
-                color="tab:blue",
+                color=OURS,
                 capsize=4,
                 label="mrtm (mean ± std)" if k == 0 else None,
             )
@@ -107,7 +119,7 @@ def plot(cells: Sequence[Cell], results: Sequence[TrialResult], path: Path, titl
                 c.paper_mean,
                 yerr=c.paper_std,
                 fmt="s",
-                color="tab:red",
+                color=PAPER,
                 capsize=4,
                 label="paper Table 2" if k == 0 else None,
             )
@@ -116,7 +128,7 @@ def plot(cells: Sequence[Cell], results: Sequence[TrialResult], path: Path, titl
                 [k - 0.3] * len(ours),
                 ours,
                 s=6,
-                color="tab:blue",
+                color=OURS,
                 alpha=0.4,
                 label="mrtm trials" if k == 0 else None,
             )
@@ -126,7 +138,7 @@ def plot(cells: Sequence[Cell], results: Sequence[TrialResult], path: Path, titl
                     [k + 0.3] * len(theirs),
                     theirs,
                     s=6,
-                    color="tab:red",
+                    color=PAPER,
                     alpha=0.4,
                     label="authors' trials" if k == 0 else None,
                 )
@@ -141,11 +153,16 @@ def plot(cells: Sequence[Cell], results: Sequence[TrialResult], path: Path, titl
                     color="darkred",
                 )
         ax.set_xticks(range(len(exps)), [f"exp {e}" for e in exps])
+        ax.set_xlabel("experiment (Table 2 row, see the key)")
+        ax.set_ylabel(UNITS[m])
         ax.set_title(METRIC_LABELS[m])
         ax.grid(alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()
     axes[-1].axis("off")
-    axes[-1].legend(handles, labels, loc="center", fontsize=10, title="error bars: ± 1 std")
+    axes[-1].legend(handles, labels, loc="upper center", fontsize=10, title="error bars: ± 1 std")
+    key = "\n".join(f"exp {e}: {EXPERIMENTS[e].describe()}" for e in exps)
+    axes[-1].text(0.5, 0.0, key, transform=axes[-1].transAxes, ha="center", va="bottom",
+                  fontsize=10)  # fmt: skip
     fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

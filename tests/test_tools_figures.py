@@ -147,6 +147,7 @@ def test_table2_plots_every_metric_of_the_six_experiments(
     tmp_path: Path, drawn: list[Any], short_trials: list[Any]
 ) -> None:
     from mrtm.reference_impl.experiments import METRIC_LABELS
+    from mrtm.reference_impl.report import UNITS
     from mrtm.reference_impl.sim import METRICS
 
     (path,) = figures.make_figures(tmp_path, ["table2.png"])
@@ -156,8 +157,14 @@ def test_table2_plots_every_metric_of_the_six_experiments(
     assert fig.get_suptitle() == "mrtm (authors, 20 trials) vs the paper's Table 2"
     panels = [ax for ax in fig.axes if ax.axison]
     assert [ax.get_title() for ax in panels] == [METRIC_LABELS[m] for m in METRICS]
-    for ax in panels:
+    for ax, metric in zip(panels, METRICS, strict=True):
         assert [t.get_text() for t in ax.get_xticklabels()] == [f"exp {e}" for e in range(1, 7)]
+        # both axes are labelled, the y axis with the counter's unit
+        assert ax.get_xlabel() == "experiment (Table 2 row, see the key)"
+        assert ax.get_ylabel() == UNITS[metric]
+    assert set(UNITS.values()) == {"metres, all robots", "robot-iterations", "treasures, all robots"}
+    (key,) = [t.get_text() for ax in fig.axes if not ax.axison for t in ax.texts]
+    assert key.splitlines()[0] == "exp 1: T=5, expiration on, range 0.5"
     assert _png_size(path) == _png_size(COMMITTED / "table2.png")
 
 
