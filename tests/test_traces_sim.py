@@ -13,6 +13,7 @@ from mrtm.cli import main
 from mrtm.model import TaskType, state_digest
 from mrtm.reference_impl.config import SimConfig
 from mrtm.reference_impl.sim import simulate_model
+from mrtm.traces import pictures
 from mrtm.traces.corpus import corpus_dir
 from mrtm.traces.format import load_trace
 from mrtm.traces.physical import replay_sim, run_as_trace
@@ -131,3 +132,55 @@ def test_no_physical_replay_of_unreached_algebra(capsys: pytest.CaptureFixture[s
                        "--world", "sim")  # fmt: skip
     assert code == 2 and "no run to replay physically" in err
     assert len(err.strip().splitlines()) == 1
+
+
+def _drawn(rep: object, path: Path, monkeypatch: pytest.MonkeyPatch) -> object:
+    """The matplotlib figure of ``render_png(rep)``, kept when the renderer closes it."""
+    import matplotlib.pyplot as plt
+
+    kept: list = []
+    close = plt.close
+    monkeypatch.setattr(plt, "close", lambda fig=None: (kept.append(fig), close(fig)))
+    render_png(rep, path)
+    (fig,) = kept
+    return fig
+
+
+def test_sim_picture_explains_where_the_disagreement_and_the_run_end(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    rep = replay_sim(load_trace(DEADLOCK))
+    arena, tasks, links, wrong = _drawn(rep, tmp_path / "d.png", monkeypatch).axes
+    # the trace has one charger: the arena shows one (the simulator has two)
+    assert rep.trace.params.n_chargers == 1
+    assert [t.get_text() for t in arena.texts if t.get_text().startswith("C")] == ["C0"]
+    # robot 0 picks treasure 0 again: robot 1's stale copy agrees by chance, said on the panel
+    (note,) = [t.get_text() for t in wrong.texts]
+    tl = timeline(rep)
+    ((k, q),) = [(k, q) for k, q in pictures._agreements_by_chance(tl)]
+    assert tl["ordered"][q] == (1, 0) and tl["stamps"][k][q] == 0
+    assert note.startswith(f"iteration {k - 1}: robot 0 is P0 again, which robot 1's stale copy")
+    # the run stops 150 iterations after the violation: the x axis says so
+    assert "stops 150 iterations after the violation" in wrong.get_xlabel()
+    # and numbers iterations as the text table does: sample k is the end of iteration k - 1
+    assert [(t.get_position()[0], t.get_text()) for t in wrong.get_xticklabels()][:2] == [
+        (1, "0"), (31, "30")
+    ]
+
+
+def test_model_picture_numbers_iterations_as_the_text_table(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    rep = replay(load_trace(DEADLOCK))
+    top = _drawn(rep, tmp_path / "m.png", monkeypatch).axes[0]
+    labels = {t.get_text(): t.get_position()[0] for t in top.texts}
+    tl = timeline(rep)
+    vx = tl["violation_x"]
+    spans = pictures.iteration_spans(tl["ticks"], len(tl["x"]))
+    (it,) = [k for k, (first, last) in enumerate(spans) if first <= vx <= last]
+    # the table's "it" of the violation (the picture said "iteration 5" before)
+    assert it == rep.iteration_of(rep.violated_at) == 4
+    first, last = spans[it]
+    assert labels[f"iteration {it}"] == (first + last) / 2  # drawn over that span
+    # the Tick ending iteration 0 (sample 8 of this trace) is in iteration 0
+    assert pictures.iteration_spans([8, 14], 20) == [(0, 8), (9, 14), (15, 19)]

@@ -24,19 +24,22 @@ from typing import Any
 import numpy as np
 
 from mrtm.model import State, TaskType
+from mrtm.model.receipt import CHARGER_BASE
 
 from .format import describe_action
 from .physical import SimReplay
 from .replay import Replay
 from .text import differs, task_code
 
+#: From the Okabe-Ito palette, distinct under colour-vision deficiencies; black
+#: task codes read on each.
 TASK_COLORS = {
     TaskType.IDLE: "#cfcfcf",
-    TaskType.GO_TO_PICK: "#f2c14e",
-    TaskType.GO_TO_COLLECTION: "#e8743b",
-    TaskType.GO_TO_RECHARGE: "#a6d96a",
-    TaskType.RECHARGING: "#1a9850",
-    TaskType.WAIT_FOR_RECHARGING: "#9e9ac8",
+    TaskType.GO_TO_PICK: "#F0E442",
+    TaskType.GO_TO_COLLECTION: "#E69F00",
+    TaskType.GO_TO_RECHARGE: "#56B4E9",
+    TaskType.RECHARGING: "#009E73",
+    TaskType.WAIT_FOR_RECHARGING: "#CC79A7",
     TaskType.DEAD: "#252525",
 }
 TASK_NAMES = {
@@ -85,6 +88,9 @@ def timeline(rep: Replay) -> dict[str, Any]:
         [[differs(s.robots[r].schedule[m], s.own(m)) for r, m in ordered] for s in states],
         dtype=bool,
     ).reshape(len(states), len(ordered))
+    stamps = np.array(
+        [[s.robots[r].schedule[m].timestamp for r, m in ordered] for s in states], dtype=int
+    ).reshape(len(states), len(ordered))
     codes = [[task_code(s.own(i)) for i in range(n)] for s in states]
     return {
         "unit": unit,
@@ -96,6 +102,7 @@ def timeline(rep: Replay) -> dict[str, Any]:
         "codes": codes,
         "links": links,
         "wrong": wrong,
+        "stamps": stamps,
         "ticks": ticks,
         "labels": labels,
         "violation_x": vx,
@@ -176,33 +183,77 @@ def _wrong_panel(ax: Any, tl: dict[str, Any]) -> None:
     _bands(ax, tl["wrong"], labels, "#e34a33", 0.7, title)
 
 
+def _agreements_by_chance(tl: dict[str, Any]) -> list[tuple[int, int]]:
+    """``(k, q)``: where a disagreement of pair q ends at sample k with no news.
+
+    R's copy of S's receipt is the same record (same timestamp) before and after:
+    S has come back to what the stale copy says (a robot picks the same treasure
+    again), so the bar ends though R has learnt nothing.
+    """
+    out = []
+    wrong, stamps = tl["wrong"], tl["stamps"]
+    for q in range(wrong.shape[1]):
+        for start, length, on in _runs(list(wrong[:, q])):
+            end = start + length
+            if on and end < len(wrong) and stamps[end][q] == stamps[end - 1][q]:
+                out.append((end, q))
+    return out
+
+
+def _explain_ends(ax: Any, tl: dict[str, Any]) -> None:
+    """Say on the disagreement panel why a bar ends without the robot learning anything."""
+    rows = len(tl["ordered"])
+    for j, (k, q) in enumerate(_agreements_by_chance(tl)):
+        r, m = tl["ordered"][q]
+        code = tl["codes"][k][m]
+        left = k > len(tl["x"]) / 2
+        ax.annotate(
+            f"{tl['unit']} {k - 1}: robot {m} is {code} again, which robot {r}'s stale copy"
+            f"\n(written at clock {tl['stamps'][k][q]}) says; the bar ends, no news came",
+            xy=(k - 0.5, rows - 1 - q), xytext=(0.02 if left else 0.98, 0.95 - 0.3 * j),
+            textcoords="axes fraction", ha="left" if left else "right", va="top", fontsize=8.5,
+            bbox={"boxstyle": "round,pad=0.3", "fc": "white", "ec": "0.5", "alpha": 0.95},
+            arrowprops={"arrowstyle": "-|>", "color": "0.25", "lw": 1}, zorder=7,
+        )  # fmt: skip
+
+
 def _mark(axes: Sequence[Any], tl: dict[str, Any], prop: str, top: Any) -> None:
     vx = tl["violation_x"]
     total = len(tl["x"])
     for ax in axes:
+        # a Tick ends its iteration (the text table's "it"): the boundary follows its state
         for t in tl["ticks"]:
-            ax.axvline(t - 0.5, color="0.6", lw=0.6, ls=":", zorder=0)
+            ax.axvline(t + 0.5, color="0.6", lw=0.6, ls=":", zorder=0)
         if vx is not None:
             ax.axvspan(vx - 0.5, vx + 0.5, color=VIOLATION, alpha=0.12, zorder=0)
             ax.axvline(vx, color=VIOLATION, lw=2, zorder=5)
         ax.set_xlim(-0.5, total - 0.5)
-    bounds = [0, *tl["ticks"]]
-    if len(bounds) > 1 and len(bounds) <= 40:
+    if tl["ticks"] and len(tl["ticks"]) < 40:
         top.set_title(top.get_title(loc="left"), fontsize=9, loc="left", pad=16)
-        for k, t in enumerate(bounds):
-            end = bounds[k + 1] if k + 1 < len(bounds) else total
-            if end > t:
-                top.text((t + end - 1) / 2, 1.02, f"iteration {k}", transform=top.get_xaxis_transform(),
-                         ha="center", va="bottom", fontsize=7, color="0.35")  # fmt: skip
+        for k, (first, last) in enumerate(iteration_spans(tl["ticks"], total)):
+            top.text((first + last) / 2, 1.02, f"iteration {k}", transform=top.get_xaxis_transform(),
+                     ha="center", va="bottom", fontsize=7.5, color="0.35")  # fmt: skip
     if vx is not None:
         ha = "right" if vx > 0.8 * total else ("left" if vx < 0.2 * total else "center")
+        wrong = [f"{r} about {m}" for q, (r, m) in enumerate(tl["ordered"]) if tl["wrong"][vx][q]]
+        # why: the disagreements at that moment are what the property's monitor saw
+        why = f" (beliefs wrong then: {', '.join(wrong)})" if wrong else ""
         top.annotate(
-            f"{prop} violated",
+            f"{prop} violated{why}",
             xy=(vx, 1.0), xycoords=("data", "axes fraction"),
             xytext=(0, 24), textcoords="offset points", ha=ha, fontsize=9,
             color=VIOLATION, fontweight="bold",
             arrowprops={"arrowstyle": "-|>", "color": VIOLATION},
         )  # fmt: skip
+
+
+def iteration_spans(ticks: Sequence[int], total: int) -> list[tuple[int, int]]:
+    """``(first, last)`` sample of each iteration: iteration k ends with its Tick's state
+    (sample ``ticks[k]``), as the text table numbers it; a last unfinished iteration
+    runs to the end."""
+    starts = [0, *(t + 1 for t in ticks)]
+    ends = [*ticks, total - 1]
+    return [(a, b) for a, b in zip(starts, ends, strict=True) if a <= b]
 
 
 def _task_legend(fig: Any, tl: dict[str, Any], loc: str = "lower center", ncol: int = 7) -> None:
@@ -230,6 +281,29 @@ def _x_axis(ax: Any, tl: dict[str, Any]) -> None:
         ax.set_xlabel("state after each small step (dotted: iteration boundaries)", fontsize=8)
     else:
         ax.set_xlabel(f"{tl['unit']}", fontsize=8)
+
+
+def _sim_x_axis(ax: Any, rep: SimReplay, tl: dict[str, Any]) -> None:
+    """Iterations numbered as the text table numbers them (sample k is the end of
+    iteration k - 1), and why the run ends where it does."""
+    from matplotlib.ticker import MaxNLocator
+
+    last = len(tl["x"]) - 2  # the last iteration run
+    its = [int(t) for t in MaxNLocator(integer=True).tick_values(0, last) if 0 <= t <= last]
+    ax.set_xticks([t + 1 for t in its], [str(t) for t in its])
+    ax.set_xlabel(f"end of iteration{_why_it_ends(rep)}", fontsize=9)
+
+
+def _why_it_ends(rep: SimReplay) -> str:
+    if rep.physical is None:
+        return ""
+    run, at = rep.physical["iterations_run"], rep.physical["violated_at_iteration"]
+    if at is None or run >= rep.physical["config"]["iterations"]:
+        return f" (the run has {run} iterations)"
+    return (
+        f" (the run stops {run - 1 - at} iterations after the violation, after iteration "
+        f"{run - 1}; the picture ends with it)"
+    )
 
 
 # ------------------------------------------------------------------------- PNG
@@ -263,6 +337,9 @@ def render_png(rep: Replay, path: str | Path) -> Path:
     _wrong_panel(axes[2], tl)
     _mark(axes, tl, rep.property, axes[0])
     _x_axis(axes[2], tl)
+    if isinstance(rep, SimReplay):
+        _sim_x_axis(axes[2], rep, tl)
+    _explain_ends(axes[2], tl)
     for ax in axes[:2]:
         ax.tick_params(labelbottom=False)
     fig.suptitle(_title(rep), fontsize=11, fontweight="bold")
@@ -306,7 +383,7 @@ def _arena_panel(ax: Any, rep: SimReplay, tl: dict[str, Any], upto: int | None =
 
     assert rep.run is not None and rep.run.poses is not None
     poses = rep.run.poses
-    layout = rep.run.config.layout
+    layout = arena_layout(rep)
     rrender.draw_arena(ax, layout)
     vx = tl["violation_x"]
     k = min(
@@ -364,6 +441,30 @@ def _arena_panel(ax: Any, rep: SimReplay, tl: dict[str, Any], upto: int | None =
     if upto is None:
         ax.text(0.0, -0.13, moment_summary(tl, k), transform=ax.transAxes, fontsize=8, va="top",
                 wrap=True)  # fmt: skip
+
+
+def arena_layout(rep: SimReplay) -> Any:
+    """The run's layout with the trace's chargers only.
+
+    The simulator always has the authors' two chargers; a trace with one shows one.
+    A charger beyond the trace's that a robot of the run headed for stays, since the
+    run did use it.
+    """
+    from dataclasses import replace
+
+    assert rep.run is not None
+    layout = rep.run.config.layout
+    if rep.trace is None:
+        return layout
+    charging = (TaskType.GO_TO_RECHARGE, TaskType.RECHARGING, TaskType.WAIT_FOR_RECHARGING)
+    used = [
+        r.location - CHARGER_BASE + 1
+        for s in rep.tick_states
+        for r in (s.own(i) for i in range(len(s.robots)))
+        if r.task in charging
+    ]
+    keep = max([rep.trace.params.n_chargers, *used])
+    return replace(layout, chargers=tuple(layout.chargers[:keep]))
 
 
 def _label_spot(
@@ -449,6 +550,8 @@ def render_gif(rep: Replay, path: str | Path, frames: int = 60, fps: int = 6) ->
     _wrong_panel(ax_wrong, tl)
     _mark([ax_tasks, ax_wrong], tl, rep.property, ax_tasks)
     ax_wrong.set_xlabel(tl["unit"], fontsize=8)
+    if isinstance(rep, SimReplay):
+        _sim_x_axis(ax_wrong, rep, tl)
     ax_tasks.tick_params(labelbottom=False)
     fig.suptitle(_title(rep), fontsize=11, fontweight="bold")
     _task_legend(fig, tl, loc="lower center")
@@ -484,7 +587,7 @@ def _arena_frames(ax: Any, rep: SimReplay, tl: dict[str, Any]) -> Any:
     assert rep.run is not None and rep.run.poses is not None
     poses = rep.run.poses
     n = poses.shape[2]
-    rrender.draw_arena(ax, rep.run.config.layout)
+    rrender.draw_arena(ax, arena_layout(rep))
     colors = [rrender.COLORS[i % len(rrender.COLORS)] for i in range(n)]
     for i in range(n):
         ax.plot(poses[:, 0, i], poses[:, 1, i], color=colors[i], lw=0.6, alpha=0.25)
