@@ -213,7 +213,7 @@ def test_cli_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[s
 BROWSER_TRACES = [
     "printed-no_double_pick.json",
     "printed-no_permanent_deadlock.json",  # a lasso
-    "authors-merge_associative.json",  # a merge law: one state, no actions
+    "authors-merge_associative.json",  # a merge law, reached by a run of three robots
 ]
 
 
@@ -329,3 +329,48 @@ def test_ctrl_c_stops_the_server_cleanly() -> None:
     _, err = p.communicate(timeout=30)
     assert p.returncode == 130
     assert err.strip().splitlines()[-1] == "mrtm explore: interrupted (what finished is kept)"
+
+
+def test_the_simulator_world_view_is_the_physical_replay() -> None:
+    from mrtm.traces.physical import replay_sim
+    from mrtm.traces.views import sim_view
+
+    trace = load_trace(corpus_dir() / "printed-no_permanent_deadlock.json")
+    rep = replay_sim(trace, 150)
+    view = sim_view(rep)
+    assert view["world"] == "sim" and len(view["steps"]) == len(rep.tick_states)
+    poses = rep.run.poses
+    k = len(view["steps"]) // 2
+    assert view["steps"][k]["poses"] == [
+        [float(poses[k][0, r]), float(poses[k][1, r])] for r in range(2)
+    ]
+    assert [s["first_violation"] for s in view["steps"]].index(True) == rep.violated_iteration
+    kinds = [p["kind"] for p in view["arena"]["places"]]
+    assert kinds.count("treasure") == rep.run.config.params.n_treasures
+    assert kinds.count("charger") == rep.run.config.params.n_chargers
+
+
+@needs_browser
+def test_chromium_draws_the_arena_of_a_simulated_run() -> None:
+    trace = load_trace(corpus_dir() / "printed-no_permanent_deadlock.json")
+    ex = Explorer(trace_profile(trace), trace=trace, world="sim", iterations=150)
+    srv = serve(ex, 0)
+    threading.Thread(target=srv.serve_forever, daemon=True).start()
+    try:
+        view = ex.view({})
+        k = view["violated_at"] + 1
+        dom = _dom(_url(srv, f"#step={k}"))
+        assert 'data-world="sim"' in dom and _cells(dom) == view["steps"][k]["cells"]
+        assert len(re.findall(r"data-robot=", dom)) == 2
+        assert "violated here: no_permanent_deadlock" in dom
+    finally:
+        srv.shutdown()
+        srv.server_close()
+
+
+def test_world_sim_refuses_what_it_cannot_rerun(capsys: pytest.CaptureFixture[str]) -> None:
+    law = str(corpus_dir() / "authors-merge_idempotent.json")  # no actions: no run
+    assert main(["explore", law, "--world", "sim", "--no-browser"]) == 2
+    assert "a run to re-run" in capsys.readouterr().err
+    assert main(["explore", "--scenario", "pair", "--world", "sim", "--no-browser"]) == 2
+    assert "give one" in capsys.readouterr().err

@@ -296,6 +296,14 @@ def _register_explore(subparsers: Any) -> None:
     p.add_argument(
         "--port", type=int_in(0, 65535), default=8765, help="the port (8765; 0: any free one)"
     )
+    p.add_argument(
+        "--world", choices=("model", "sim"), default="model",
+        help="model: the trace's own steps; sim: its scenario re-run in the simulator, in "
+        "the arena, iteration by iteration",
+    )  # fmt: skip
+    p.add_argument(
+        "--iterations", type=iterations, default=300, help="with --world sim: the run's length"
+    )
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
     p.set_defaults(func=run_explore)
 
@@ -316,7 +324,20 @@ def explorer_of(args: argparse.Namespace) -> Any:
         trace = load_trace(args.trace)
         own = trace_profile(trace, args.rule)
         profile = get_profile(args.profile) if args.profile else own
-        return Explorer(profile, trace=trace)
+        if args.world == "sim":
+            from mrtm.traces.physical import sim_config
+
+            if args.profile or args.rule:
+                raise ConfigError("--world sim runs the trace's own built-in profile")
+            if not trace.builtin or not trace.actions:
+                raise ConfigError(
+                    f"{trace.source}: --world sim needs a trace of a built-in profile with "
+                    "actions (a run to re-run)"
+                )
+            sim_config(trace, args.iterations, None)  # its checks: before the server starts
+        return Explorer(profile, trace=trace, world=args.world, iterations=args.iterations)
+    if args.world == "sim":
+        raise ConfigError("--world sim re-runs a TRACE in the simulator: give one")
     if args.scenario is None:
         raise ConfigError("give a TRACE to step through, or --scenario pair|pair-energy|trio")
     if args.rule is not None and args.profile is not None:

@@ -46,6 +46,8 @@ class Explorer:
     trace: Any = None  # mrtm.traces.format.Trace
     scenario: Any = None  # mrtm.properties.iteration.Scenario
     threshold: int | None = None
+    world: str = "model"  # a trace replayed in the model, or re-run in the simulator
+    iterations: int = 300  # the simulated run's length (world "sim")
     _cache: dict[str, dict[str, Any]] = field(default_factory=dict)
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
@@ -64,6 +66,15 @@ class Explorer:
         from mrtm.traces.replay import replay
         from mrtm.traces.views import first_divergence, parse_path, scenario_view, trace_view
 
+        if self.trace is not None and self.world == "sim":
+            from mrtm.traces.physical import replay_sim
+            from mrtm.traces.views import sim_view
+
+            if query.get("as"):
+                raise ConfigError("'replay as' replays in the model world (without --world sim)")
+            view = sim_view(replay_sim(self.trace, self.iterations))
+            view["profiles"] = profile_names()
+            return view
         if self.trace is not None:
             rep = replay(self.trace, self.profile)
             view = trace_view(rep, Model(self.trace.params, self.profile))

@@ -25,8 +25,10 @@ from mrtm.model import (
     TaskType,
     Tick,
 )
+from mrtm.model.receipt import CHARGER_BASE, COLLECTION, movement_target
 from mrtm.properties.catalog import ALGEBRA, CATALOG, RUN_PROPERTIES
 from mrtm.properties.monitors import Monitor
+from mrtm.reference_impl.world import ARENA_X, ARENA_Y
 
 from .format import describe_action
 from .replay import Replay
@@ -200,6 +202,86 @@ def trace_view(rep: Replay, model: Model) -> dict[str, Any]:
     }
 
 
+def sim_view(rep: Any) -> dict[str, Any]:
+    """The explorer's view of a physical replay (``traces.physical.replay_sim``): one
+    entry per iteration of the simulated run, with the robots' poses and the places
+    of the arena (only the treasures and chargers the trace's parameters have)."""
+    run = rep.run
+    params = run.config.params
+    layout = run.config.layout
+    places = [
+        {"kind": "treasure", "id": k, "x": x, "y": y}
+        for k, (x, y) in enumerate(layout.treasures[: params.n_treasures])
+    ] + [
+        {"kind": "charger", "id": k, "x": x, "y": y}
+        for k, (x, y) in enumerate(layout.chargers[: params.n_chargers])
+    ]
+    places.append(
+        {"kind": "collection", "id": 0, "x": layout.collection[0], "y": layout.collection[1]}
+    )
+    coords = {**{k: layout.treasures[k] for k in range(params.n_treasures)}}
+    for k in range(params.n_chargers):
+        coords[CHARGER_BASE + k] = layout.chargers[k]
+    coords[COLLECTION] = layout.collection
+    steps = []
+    prev_cells: list[list[str]] | None = None
+    for it, s in enumerate(rep.tick_states):
+        cells, marks = state_cells(s)
+        pose = run.poses[it]
+        heading = []
+        for k in range(params.n_robots):
+            place = movement_target(s.own(k))
+            xy = coords.get(place)
+            heading.append(None if xy is None else [float(xy[0]), float(xy[1])])
+        steps.append(
+            {
+                "step": it - 1,
+                "iteration": it,
+                "clock": s.clock,
+                "action": "(initial state)" if it == 0 else f"after {it} iteration(s)",
+                "links": [list(lk) for lk in s.links],
+                "cells": cells,
+                "wrong": marks,
+                "changed": [
+                    [prev_cells is not None and prev_cells[r][m] != c for m, c in enumerate(row)]
+                    for r, row in enumerate(cells)
+                ],
+                "disagreements": disagreements(s),
+                "violated": [rep.property] if rep.violated_iteration == it else [],
+                "first_violation": rep.violated_iteration == it,
+                "robots": _robots(s),
+                "poses": [[float(pose[0, k]), float(pose[1, k])] for k in range(params.n_robots)],
+                "heading": heading,
+                "waiting": [],
+                "stable_window": 0,
+            }
+        )
+        prev_cells = cells
+    t = rep.trace
+    return {
+        "mode": "trace",
+        "world": "sim",
+        "source": t.source if t is not None else "",
+        "profile": rep.profile,
+        "property": rep.property,
+        "verdict": rep.verdict,
+        "violated_at": None if rep.violated_iteration is None else rep.violated_iteration - 1,
+        "loop": None,
+        "n": params.n_robots,
+        "treasures": params.n_treasures,
+        "chargers": params.n_chargers,
+        "arena": {
+            "x": list(ARENA_X),
+            "y": list(ARENA_Y),
+            "places": places,
+            "arrival": layout.arrival,
+        },  # fmt: skip
+        "notes": list(rep.notes),
+        "descriptions": descriptions(),
+        "steps": steps,
+    }
+
+
 def first_divergence(a: dict[str, Any], b: dict[str, Any]) -> int | None:
     """The first state index at which two views' belief tables differ (``None``: never,
     as far as the shorter goes)."""
@@ -314,5 +396,6 @@ __all__ = [
     "parse_path",
     "run_view",
     "scenario_view",
+    "sim_view",
     "trace_view",
 ]

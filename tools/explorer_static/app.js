@@ -74,7 +74,7 @@ function draw() {
   const scrub = document.getElementById("scrubber");
   scrub.max = String(last);
   scrub.value = String(step);
-  document.getElementById("step-no").textContent = s.step < 0 ? "start" : String(s.step);
+  document.getElementById("step-no").textContent = view.world === "sim" ? `(state ${step})` : s.step < 0 ? "start" : String(s.step);
   document.getElementById("action").textContent = s.action;
   document.getElementById("step-facts").textContent =
     `iteration ${s.iteration}, clock ${s.clock}, links ${s.links.map(l => l.join("-")).join(" ") || "none"}, ` +
@@ -155,10 +155,55 @@ function drawEnabled() {
   });
 }
 
+const NS = "http://www.w3.org/2000/svg";
+
+function svgEl(tag, attrs, text) {
+  const e = document.createElementNS(NS, tag);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, v);
+  if (text !== undefined) e.textContent = text;
+  return e;
+}
+
+// The simulator's arena in metres: places, the robots' poses, links, and a dashed
+// line from each robot to where its own receipt sends it.
+function drawPhysical(svg, s) {
+  const a = view.arena;
+  const W = 320, H = 240, pad = 12;
+  const sx = (W - 2 * pad) / (a.x[1] - a.x[0]), sy = (H - 2 * pad) / (a.y[1] - a.y[0]);
+  const k = Math.min(sx, sy);
+  const X = x => pad + (x - a.x[0]) * k, Y = y => H - pad - (y - a.y[0]) * k;
+  svg.setAttribute("data-world", "sim");
+  svg.append(svgEl("rect", { x: X(a.x[0]), y: Y(a.y[1]), width: (a.x[1] - a.x[0]) * k,
+    height: (a.y[1] - a.y[0]) * k, fill: "none", stroke: "#999" }));
+  for (const p of a.places) {
+    const mark = { treasure: "#e69f00", charger: "#0072b2", collection: "#009e73" }[p.kind];
+    svg.append(svgEl("rect", { x: X(p.x) - 7, y: Y(p.y) - 7, width: 14, height: 14, fill: mark,
+      "data-place": `${p.kind}-${p.id}` }));
+    svg.append(svgEl("text", { x: X(p.x), y: Y(p.y) - 10, "text-anchor": "middle", "font-size": "11" },
+      { treasure: "T", charger: "C", collection: "drop" }[p.kind] + (p.kind === "collection" ? "" : p.id)));
+  }
+  for (const [i, j] of s.links) {
+    svg.append(svgEl("line", { x1: X(s.poses[i][0]), y1: Y(s.poses[i][1]), x2: X(s.poses[j][0]),
+      y2: Y(s.poses[j][1]), stroke: "#0072b2", "stroke-width": "2" }));
+  }
+  s.poses.forEach((xy, r) => {
+    const h = s.heading[r];
+    if (h) {
+      svg.append(svgEl("line", { x1: X(xy[0]), y1: Y(xy[1]), x2: X(h[0]), y2: Y(h[1]),
+        stroke: "#555", "stroke-dasharray": "4 3" }));
+    }
+    svg.append(svgEl("circle", { cx: X(xy[0]), cy: Y(xy[1]), r: 9, fill: s.robots[r].silent ? "#bbb" : "#fff",
+      stroke: "#111", "data-robot": r }));
+    svg.append(svgEl("text", { x: X(xy[0]), y: Y(xy[1]) + 4, "text-anchor": "middle", "font-size": "11",
+      "font-weight": "bold" }, String(r)));
+  });
+}
+
 function drawArena(s) {
   const svg = document.getElementById("arena");
-  const ns = "http://www.w3.org/2000/svg";
+  const ns = NS;
   svg.replaceChildren();
+  if (view.world === "sim") { drawPhysical(svg, s); return; }
   const pos = s.robots.map((_, k) => {
     const a = -Math.PI / 2 + 2 * Math.PI * k / view.n;
     return [160 + 80 * Math.cos(a), 105 + 70 * Math.sin(a)];
@@ -196,8 +241,10 @@ function drawMonitors(s) {
   const ul = document.getElementById("monitors");
   ul.replaceChildren();
   const bad = new Set(s.violated);
-  ul.append(el("li", {}, `waiting (iterations IDLE on an orphaned treasure): ${s.waiting.join(", ")}`));
-  ul.append(el("li", {}, `stable window (iterations): ${s.stable_window}`));
+  if (view.world !== "sim") {  // the simulator's monitor reports the violation only
+    ul.append(el("li", {}, `waiting (iterations IDLE on an orphaned treasure): ${s.waiting.join(", ")}`));
+    ul.append(el("li", {}, `stable window (iterations): ${s.stable_window}`));
+  }
   const firsts = view.steps.map((x, k) => [k, x.violated]).filter(([, v]) => v.length);
   for (const name of [...bad]) ul.append(el("li", { class: "bad" }, `${name}: violated at this step`));
   if (firsts.length && !bad.size) {
