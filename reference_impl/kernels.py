@@ -425,6 +425,24 @@ def _write_stamped(path: Path, text: str) -> None:
         raise
 
 
+_NOTICED: list[bool] = [False]
+
+
+def _notice_compile(folder: Path) -> None:
+    """Say once, at a terminal, that numba is about to compile: a first run with a
+    rule and a robot count is silent for seconds (for tens of robots, minutes)
+    otherwise.  Silent where standard error is not a terminal, like the progress bar."""
+    if _NOTICED[0] or not sys.stderr.isatty():
+        return
+    _NOTICED[0] = True
+    print(
+        "mrtm: compiling the kernels of this rule for these parameters (the first run "
+        f"only: they are cached in {folder}); with many robots this takes minutes",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
 def _load(src: str) -> types.ModuleType:
     """The module of generated source ``src`` (written to the cache, run from memory)."""
     digest = hashlib.sha256(src.encode()).hexdigest()[:20]
@@ -439,6 +457,8 @@ def _load(src: str) -> types.ModuleType:
         same = False
     if not same:
         _write_stamped(path, src)
+    if not same or not any((path.parent / "__pycache__").glob(f"{name}.*.nbi")):
+        _notice_compile(path.parent)
     module = types.ModuleType(name)
     module.__file__ = str(path)
     exec(compile(src, str(path), "exec"), module.__dict__)  # our own generated source

@@ -159,3 +159,28 @@ def test_engine_loop_compiled_equals_its_python_source(monkeypatch, config, sche
         assert same(a.poses, b.poses)
     busy = ("wait", "recharging") if config.profile == "authors" else ("treasure",)
     assert all(a.metrics[k] > 0 for k in ("dist",) + busy)  # the run did something
+
+
+def test_a_first_compile_is_announced_once_at_a_terminal(tmp_path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    """`mrtm simulate --robots 30` sat silent for minutes on its first run: at a
+    terminal a kernel module about to be compiled is said, once; in a pipe nothing is."""
+    import io
+
+    from mrtm.reference_impl import kernels
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.setattr(kernels, "_writable_dir", lambda: tmp_path)
+    monkeypatch.setattr(kernels, "_NOTICED", [False])
+    pipe = io.StringIO()
+    monkeypatch.setattr("sys.stderr", pipe)
+    kernels._load("x = 1  # a module numba has not compiled\n")
+    assert pipe.getvalue() == ""
+    term = Terminal()
+    monkeypatch.setattr("sys.stderr", term)
+    kernels._load("x = 2  # another\n")
+    kernels._load("x = 3  # and another: said once\n")
+    assert term.getvalue().count("compiling the kernels") == 1
+    assert str(tmp_path) in term.getvalue()
