@@ -374,3 +374,24 @@ def test_world_sim_refuses_what_it_cannot_rerun(capsys: pytest.CaptureFixture[st
     assert "a run to re-run" in capsys.readouterr().err
     assert main(["explore", "--scenario", "pair", "--world", "sim", "--no-browser"]) == 2
     assert "give one" in capsys.readouterr().err
+
+
+def test_a_user_rule_trace_is_explored_with_its_rule_named(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    rule = "mrtm.properties.examples:farther_keeps"
+    argv = ["check", "--rule", rule, "--properties", "no_double_pick", "--budget", "10"]
+    main([*argv, "--traces", str(tmp_path)])
+    (path,) = tmp_path.glob("*.json")
+    capsys.readouterr()
+    assert main(["explore", str(path), "--no-browser"]) == 2  # a file never imports a module
+    assert f"pass --rule {rule}" in capsys.readouterr().err
+    import argparse
+
+    from mrtm.tools.commands import explorer_of
+
+    args = argparse.Namespace(trace=str(path), rule=rule, profile=None, scenario=None,
+                              world="model", iterations=300)  # fmt: skip
+    view = explorer_of(args).view({})
+    assert view["profile"] == "farther_keeps" and view["verdict"] == "violated"
+    assert "no_double_pick" in view["steps"][view["violated_at"] + 1]["violated"]

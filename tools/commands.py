@@ -335,7 +335,9 @@ def explorer_of(args: argparse.Namespace) -> Any:
                     "actions (a run to re-run)"
                 )
             sim_config(trace, args.iterations, None)  # its checks: before the server starts
-        return Explorer(profile, trace=trace, world=args.world, iterations=args.iterations)
+        return Explorer(
+            profile, trace=trace, rule=args.rule, world=args.world, iterations=args.iterations
+        )
     if args.world == "sim":
         raise ConfigError("--world sim re-runs a TRACE in the simulator: give one")
     if args.scenario is None:

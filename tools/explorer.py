@@ -46,6 +46,7 @@ class Explorer:
     trace: Any = None  # mrtm.traces.format.Trace
     scenario: Any = None  # mrtm.properties.iteration.Scenario
     threshold: int | None = None
+    rule: str | None = None  # the --rule a user-rule trace was made with (module:attr)
     world: str = "model"  # a trace replayed in the model, or re-run in the simulator
     iterations: int = 300  # the simulated run's length (world "sim")
     _cache: dict[str, dict[str, Any]] = field(default_factory=dict)
@@ -76,13 +77,13 @@ class Explorer:
             view["profiles"] = profile_names()
             return view
         if self.trace is not None:
-            rep = replay(self.trace, self.profile)
+            rep = replay(self.trace, self.profile, rule=self.rule)
             view = trace_view(rep, Model(self.trace.params, self.profile))
             other = query.get("as")
             if other:
                 if other not in profile_names():
                     raise ConfigError(f"unknown profile {other!r}; available={profile_names()}")
-                alt = replay(self.trace, get_profile(other))
+                alt = replay(self.trace, get_profile(other), rule=self.rule)
                 alt_view = trace_view(alt, Model(self.trace.params, get_profile(other)))
                 alt_view["compared_with"] = view["profile"]
                 alt_view["diverges_at"] = first_divergence(view, alt_view)
