@@ -36,10 +36,14 @@ def launch() -> int:
     guard_interrupts()
     try:
         from mrtm.cli import main
-    except KeyboardInterrupt:  # Ctrl-C while Python loads mrtm: a clean stop
+
+        code = main()
+    except KeyboardInterrupt:  # Ctrl-C while Python loads mrtm (or one held back in
+        # that import, raised just after it): a clean stop
+        _PENDING[0] = False
         return stopped(command_name())
-    code = main()
     if _PENDING[0]:  # pressed in an import, and the command ended before it was raised
+        _PENDING[0] = False  # (the retry, seeing it gone, raises nothing at exit)
         return stopped(command_name())
     return code
 
@@ -105,7 +109,8 @@ def _interrupt_soon() -> None:
 
     time.sleep(0.02)
     _RETRYING[0] = False  # the handler, called again, holds it back again if need be
-    _thread.interrupt_main()
+    if _PENDING[0]:  # not raised meanwhile (by a second Ctrl-C, or launch's stop)
+        _thread.interrupt_main()
 
 
 def is_interrupt(exc: BaseException | None, kind: type[BaseException] | None = None) -> bool:

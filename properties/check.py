@@ -601,8 +601,9 @@ def space_lassos(
     space explored breadth first to exhaustion under the exact time abstraction,
     then a lasso of :func:`_lassos` per property, as a counterexample that replays.
 
-    The monitors' counters are capped at 1 in the key (the lasso's conditions read
-    only whether they are positive), which keeps the search small and exact.
+    The monitors' counters are capped at 2 in the key (the lasso's conditions read
+    only whether the waiting count is positive and the window at least 2), which
+    keeps the search small and exact.
 
     Raises
     ------
@@ -615,7 +616,7 @@ def space_lassos(
     mon = Monitor(im.model, properties=list(properties), threshold=thr)
     graph = Graph()
     deadline = time.perf_counter() + 10**9  # counts bound the search, not the clock
-    res = bfs(im, mon, None, deadline, max_states, key=abstract_key(thr, 1, 1), graph=graph)
+    res = bfs(im, mon, None, deadline, max_states, key=abstract_key(thr, 2, 2), graph=graph)
     if not res.exhausted:
         raise ConfigError(f"the space has more than {max_states:,} states: no lasso search")
     found = _lassos(im, graph, list(properties), thr)
@@ -644,7 +645,7 @@ def lasso_from_envs(
     im = IterationModel.of(profile, scenario)
     thr = scenario.params.expiration or 0
     mon = Monitor(im.model, properties=[prop], threshold=thr)
-    key = abstract_key(thr, 1, 1)
+    key = abstract_key(thr, 2, 2)
     state = im.init_states()[0]
     ghost = mon.init(state)
     keys = []

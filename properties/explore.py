@@ -207,10 +207,16 @@ def waiting(key: AbstractKey, robot: int) -> bool:
 
 
 def stably_disagreeing(key: AbstractKey, n: int) -> bool:
-    """Under :func:`abstract_key`: did the links stay one connected graph through the
-    iteration that ended here (the monitor's stable window is running), while some
-    robot believes another's task to be what it is not (``monitors.agree`` fails)?"""
-    if key.ghost.window < 1:  # the stable window (capped count of stable iterations)
+    """Under :func:`abstract_key`: did the links stay the same connected graph through
+    the iteration that ended here and the one before it (the monitor's stable window
+    is running and did not restart), while some robot believes another's task to be
+    what it is not (``monitors.agree`` fails)?
+
+    A cycle of such states keeps one link graph throughout, so the window grows until
+    the monitor's bound: a cycle whose links change every iteration restarts the
+    window each time, and the bounded monitor never fires on it (the key must cap the
+    window at 2 or more)."""
+    if key.ghost.window < 2:  # the stable window (capped count of stable iterations)
         return False
     robots = key.robots
     return any(

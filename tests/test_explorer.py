@@ -344,7 +344,8 @@ def test_the_simulator_world_view_is_the_physical_replay() -> None:
     assert view["steps"][k]["poses"] == [
         [float(poses[k][0, r]), float(poses[k][1, r])] for r in range(2)
     ]
-    assert [s["first_violation"] for s in view["steps"]].index(True) == rep.violated_iteration
+    # violated during iteration j: marked on the state after it (as the text replay does)
+    assert [s["first_violation"] for s in view["steps"]].index(True) == rep.violated_iteration + 1
     kinds = [p["kind"] for p in view["arena"]["places"]]
     assert kinds.count("treasure") == rep.run.config.params.n_treasures
     assert kinds.count("charger") == rep.run.config.params.n_chargers
@@ -395,3 +396,20 @@ def test_a_user_rule_trace_is_explored_with_its_rule_named(
     view = explorer_of(args).view({})
     assert view["profile"] == "farther_keeps" and view["verdict"] == "violated"
     assert "no_double_pick" in view["steps"][view["violated_at"] + 1]["violated"]
+
+
+@pytest.mark.parametrize("server", [_trace_explorer("printed-no_double_pick.json")], indirect=True)
+def test_the_server_refuses_other_hosts_and_reports_its_own_bugs(server: Any, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    req = urllib.request.Request(_url(server, "api/view"), headers={"Host": "evil.example:80"})
+    try:
+        urllib.request.urlopen(req, timeout=10)
+        raise AssertionError("a request for another host was answered")
+    except urllib.error.HTTPError as e:
+        assert e.code == 403
+
+    def broken(query):  # type: ignore[no-untyped-def]
+        raise KeyError("boom")
+
+    monkeypatch.setattr(server.explorer, "view", broken)
+    status, err = _get(_url(server, "api/view"))
+    assert status == 500 and "internal error" in err["error"] and "boom" in err["error"]

@@ -53,6 +53,7 @@ class Explorer:
     _lock: threading.Lock = field(default_factory=threading.Lock)
 
     def view(self, query: dict[str, str]) -> dict[str, Any]:
+        query = {k: query[k] for k in ("as", "path") if k in query}  # junk: no new entry
         key = json.dumps(sorted(query.items()))
         with self._lock:  # views are pure: computed once, then served from memory
             found = self._cache.get(key)
@@ -137,6 +138,12 @@ def make_handler(explorer: Explorer) -> type[BaseHTTPRequestHandler]:
             self._send(status, json.dumps(data).encode(), "application/json")
 
         def do_GET(self) -> None:  # noqa: N802 (http.server's name)
+            port = self.server.server_address[1]
+            if self.headers.get("Host") not in (f"127.0.0.1:{port}", f"localhost:{port}"):
+                # another site's page, its name re-pointed at this machine (DNS
+                # rebinding), must not read the views or start searches
+                self._json(HTTPStatus.FORBIDDEN, {"error": "this server answers 127.0.0.1 only"})
+                return
             url = urlsplit(self.path)
             query = {k: v[-1] for k, v in parse_qs(url.query).items()}
             try:
@@ -153,6 +160,9 @@ def make_handler(explorer: Explorer) -> type[BaseHTTPRequestHandler]:
                 self._json(HTTPStatus.BAD_REQUEST, {"error": str(exc)})
             except (BrokenPipeError, ConnectionResetError):
                 pass  # the page went away
+            except Exception as exc:  # a bug: the page says so instead of hanging
+                self._json(HTTPStatus.INTERNAL_SERVER_ERROR,
+                           {"error": f"internal error (a bug in mrtm: please report it): {exc!r}"})  # fmt: skip
 
     return Handler
 

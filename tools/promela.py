@@ -220,6 +220,8 @@ def promela_model(
             "#endif",
             *(f"GHOST byte wait_{i} = 0;" for i in range(n)),
             "GHOST byte disagree = 0;",
+            "GHOST byte ps = 0;  /* the last iteration was stable (window running) */",
+            *(f"GHOST byte pl_{a}_{b} = 0;" for a in range(n) for b in range(a + 1, n)),
             f"hidden byte wB[{n}];  /* own receipt not IDLE after some step of this iteration */",
             f"hidden byte wP[{n}];  /* own task after the last step */",
             "hidden byte wT;  /* some own task changed in this iteration */",
@@ -406,7 +408,9 @@ def _ghost_step(n: int) -> list[str]:
 def _ghost_flags(params: Params, n: int) -> list[str]:
     """The liveness flags at the iteration's end, with the monitors' definitions
     (``Monitor._end_iteration``): ``wait_i`` is ``idle_wait[i] >= 1``, ``disagree``
-    is a running stable window (``window >= 1``) while ``monitors.agree`` fails."""
+    a stable window of at least 2 iterations on the same links (``window >= 2``:
+    :func:`mrtm.properties.explore.stably_disagreeing`) while ``monitors.agree``
+    fails."""
     low = fixed(float(params.low_energy), "the low-energy mark")
     out = []
     for i in range(n):
@@ -427,7 +431,14 @@ def _ghost_flags(params: Params, n: int) -> list[str]:
     wrong = " || ".join(
         f"wI[{_q(h, m, n) * 5}] != wI[{_own(m, n)}]" for h in range(n) for m in range(n) if h != m
     ) or "0"
-    out.append(f"disagree = ({_connected(n)} && !wT && ({wrong}));")
+    # window >= 2: stable in this iteration and the last, on the same links (a cycle
+    # of such iterations keeps one link graph, so the bounded monitor fires on it)
+    pairs = [(a, b) for a in range(n) for b in range(a + 1, n)]
+    same = " && ".join(f"l_{a}_{b} == pl_{a}_{b}" for a, b in pairs) or "1"
+    out.append(f"t0 = ({_connected(n)} && !wT);")  # stable (t0: a free temporary here)
+    out.append(f"disagree = (t0 && ps && {same} && ({wrong}));")
+    out.append("ps = t0;")
+    out += [f"pl_{a}_{b} = l_{a}_{b};" for a, b in pairs]
     return out
 
 

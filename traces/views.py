@@ -225,6 +225,7 @@ def sim_view(rep: Any) -> dict[str, Any]:
     coords[COLLECTION] = layout.collection
     steps = []
     prev_cells: list[list[str]] | None = None
+    viol = None if rep.violated_iteration is None else rep.violated_iteration + 1
     for it, s in enumerate(rep.tick_states):
         cells, marks = state_cells(s)
         pose = run.poses[it]
@@ -247,8 +248,9 @@ def sim_view(rep: Any) -> dict[str, Any]:
                     for r, row in enumerate(cells)
                 ],
                 "disagreements": disagreements(s),
-                "violated": [rep.property] if rep.violated_iteration == it else [],
-                "first_violation": rep.violated_iteration == it,
+                # violated in iteration j: shown on the state after it, as the text replay does
+                "violated": [rep.property] if viol == it else [],
+                "first_violation": viol == it,
                 "robots": _robots(s),
                 "poses": [[float(pose[0, k]), float(pose[1, k])] for k in range(params.n_robots)],
                 "heading": heading,
@@ -265,7 +267,7 @@ def sim_view(rep: Any) -> dict[str, Any]:
         "profile": rep.profile,
         "property": rep.property,
         "verdict": rep.verdict,
-        "violated_at": None if rep.violated_iteration is None else rep.violated_iteration - 1,
+        "violated_at": rep.violated_iteration,  # its state: violated_at + 1, as in a trace
         "loop": None,
         "n": params.n_robots,
         "treasures": params.n_treasures,

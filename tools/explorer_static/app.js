@@ -10,7 +10,11 @@ function hashParams() {
   for (const part of location.hash.replace(/^#/, "").split("&")) {
     if (!part) continue;
     const [k, v] = part.split("=");
-    out[decodeURIComponent(k)] = decodeURIComponent(v || "");
+    try {
+      out[decodeURIComponent(k)] = decodeURIComponent(v || "");
+    } catch (e) {
+      showError(`ignored a malformed part of the address: ${part}`);
+    }
   }
   return out;
 }
@@ -95,7 +99,8 @@ function draw() {
     sel.append(el("option", { value: "" }, "(its own rule)"));
     for (const name of view.profiles) sel.append(el("option", { value: name }, name));
   }
-  document.getElementById("as-label").hidden = view.mode !== "trace";
+  sel.value = view.compared_with ? view.profile : "";
+  document.getElementById("as-label").hidden = view.mode !== "trace" || view.world === "sim";
   document.getElementById("back").hidden = view.mode !== "scenario";
   document.getElementById("find").hidden = view.mode !== "scenario";
   for (const id of ["first", "prev", "next", "last", "scrubber"]) {
@@ -289,7 +294,8 @@ document.getElementById("find").addEventListener("click", async () => {
   setHash({ path: data.path.join(".") });
 });
 document.addEventListener("keydown", (e) => {
-  if (e.target.tagName === "SELECT") return;
+  // a focused slider or menu handles its own keys (the slider would step twice)
+  if (!view || e.target.tagName === "SELECT" || e.target.tagName === "INPUT") return;
   if (e.key === "ArrowRight") go(step + 1);
   else if (e.key === "ArrowLeft") go(step - 1);
   else if (e.key === "Home") go(0);
