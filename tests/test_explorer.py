@@ -413,3 +413,14 @@ def test_the_server_refuses_other_hosts_and_reports_its_own_bugs(server: Any, mo
     monkeypatch.setattr(server.explorer, "view", broken)
     status, err = _get(_url(server, "api/view"))
     assert status == 500 and "internal error" in err["error"] and "boom" in err["error"]
+
+
+def test_find_never_returns_a_path_the_page_cannot_show(monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    from mrtm.traces import views
+
+    ex = _scenario_explorer("pair", "printed")
+    needed = len(ex.find({})["path"])
+    monkeypatch.setattr(views, "MAX_PATH", needed - 1)
+    assert ex.find({}) == {"found": False, "states": ex.find({})["states"], "exhausted": False}
+    monkeypatch.setattr(views, "MAX_PATH", needed)
+    assert ex.find({})["found"]

@@ -373,6 +373,8 @@ def find_from(
     while frontier:
         nxt_frontier = []
         for s, g, suffix in frontier:
+            if len(path) + len(suffix) + 1 > MAX_PATH:  # the page could not show it
+                return {"found": False, "states": len(seen), "exhausted": False}
             for idx, action in enumerate(model.enabled(s)):
                 post = model.step(s, action)
                 g2, bad = mon.step(g, s, action, post)
