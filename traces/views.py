@@ -25,9 +25,10 @@ from mrtm.model import (
     TaskType,
     Tick,
 )
-from mrtm.model.receipt import CHARGER_BASE, COLLECTION, movement_target
+from mrtm.model.receipt import movement_target
 from mrtm.properties.catalog import ALGEBRA, CATALOG, RUN_PROPERTIES
 from mrtm.properties.monitors import Monitor
+from mrtm.reference_impl.sim import place_table
 from mrtm.reference_impl.world import ARENA_X, ARENA_Y
 
 from .format import describe_action
@@ -68,7 +69,9 @@ def _exchange(pre: State, post: State, ex: Exchange) -> dict[str, Any]:
     for m in range(len(pre.robots)):
         a, b = pre.robots[i].schedule[m], pre.robots[j].schedule[m]
         fields = [
-            f for f in ("priority", "timestamp", "distance", "task") if _get(a, f) != _get(b, f)
+            f
+            for f in ("priority", "timestamp", "distance", "task")
+            if getattr(a, f) != getattr(b, f)
         ]
         contested = (
             a.task == TaskType.GO_TO_PICK
@@ -99,10 +102,6 @@ def _exchange(pre: State, post: State, ex: Exchange) -> dict[str, Any]:
     return {"robots": [i, j], "slots": slots, "pick_conflict": conflict}
 
 
-def _get(r: Receipt, field: str) -> Any:
-    return getattr(r, field)
-
-
 def _robots(s: State) -> list[dict[str, Any]]:
     return [
         {
@@ -116,6 +115,24 @@ def _robots(s: State) -> list[dict[str, Any]]:
         }
         for k, rs in enumerate(s.robots)
     ]
+
+
+def _beliefs(s: State, prev_cells: list[list[str]] | None) -> dict[str, Any]:
+    """What every view shows of a state: the belief table, its wrong cells, the cells
+    changed since ``prev_cells`` (the state before), the links and the robots."""
+    cells, marks = state_cells(s)
+    return {
+        "clock": s.clock,
+        "links": [list(lk) for lk in s.links],
+        "cells": cells,
+        "wrong": marks,
+        "changed": [
+            [prev_cells is not None and prev_cells[r][m] != c for m, c in enumerate(row)]
+            for r, row in enumerate(cells)
+        ],
+        "disagreements": disagreements(s),
+        "robots": _robots(s),
+    }
 
 
 def run_view(
@@ -143,31 +160,20 @@ def run_view(
             bad = mon.violations_at_start(s)
         else:
             ghost, bad = mon.step(ghost, states[k - 1], action, s)
-        cells, marks = state_cells(s)
-        changed = [
-            [prev_cells is not None and prev_cells[r][m] != c for m, c in enumerate(row)]
-            for r, row in enumerate(cells)
-        ]
         entry: dict[str, Any] = {
             "step": k - 1,
             "iteration": it,
-            "clock": s.clock,
             "action": describe_action(action) if action is not None else "(initial state)",
-            "links": [list(lk) for lk in s.links],
-            "cells": cells,
-            "wrong": marks,
-            "changed": changed,
-            "disagreements": disagreements(s),
+            **_beliefs(s, prev_cells),
             "violated": sorted(set(bad)),
             "first_violation": first is not None and k - 1 == first,
-            "robots": _robots(s),
             "waiting": list(ghost.idle_wait),
             "stable_window": ghost.window,
         }
         if isinstance(action, Exchange):
             entry["exchange"] = _exchange(states[k - 1], s, action)
         out.append(entry)
-        prev_cells = cells
+        prev_cells = entry["cells"]
         if isinstance(action, Tick):
             it += 1
     return out
@@ -219,46 +225,31 @@ def sim_view(rep: Any) -> dict[str, Any]:
     places.append(
         {"kind": "collection", "id": 0, "x": layout.collection[0], "y": layout.collection[1]}
     )
-    coords = {**{k: layout.treasures[k] for k in range(params.n_treasures)}}
-    for k in range(params.n_chargers):
-        coords[CHARGER_BASE + k] = layout.chargers[k]
-    coords[COLLECTION] = layout.collection
+    coords = place_table(layout)  # the simulator's own: place code -> (x, y)
     steps = []
     prev_cells: list[list[str]] | None = None
     viol = None if rep.violated_iteration is None else rep.violated_iteration + 1
     for it, s in enumerate(rep.tick_states):
-        cells, marks = state_cells(s)
         pose = run.poses[it]
         heading = []
         for k in range(params.n_robots):
-            place = movement_target(s.own(k))
-            xy = coords.get(place)
-            heading.append(None if xy is None else [float(xy[0]), float(xy[1])])
-        steps.append(
-            {
-                "step": it - 1,
-                "iteration": it,
-                "clock": s.clock,
-                "action": "(initial state)" if it == 0 else f"after {it} iteration(s)",
-                "links": [list(lk) for lk in s.links],
-                "cells": cells,
-                "wrong": marks,
-                "changed": [
-                    [prev_cells is not None and prev_cells[r][m] != c for m, c in enumerate(row)]
-                    for r, row in enumerate(cells)
-                ],
-                "disagreements": disagreements(s),
-                # violated in iteration j: shown on the state after it, as the text replay does
-                "violated": [rep.property] if viol == it else [],
-                "first_violation": viol == it,
-                "robots": _robots(s),
-                "poses": [[float(pose[0, k]), float(pose[1, k])] for k in range(params.n_robots)],
-                "heading": heading,
-                "waiting": [],
-                "stable_window": 0,
-            }
-        )
-        prev_cells = cells
+            place = movement_target(s.own(k))  # NO_PLACE (-1): standing still
+            heading.append(None if place < 0 else [float(x) for x in coords[place]])
+        entry = {
+            "step": it - 1,
+            "iteration": it,
+            "action": "(initial state)" if it == 0 else f"after {it} iteration(s)",
+            **_beliefs(s, prev_cells),
+            # violated in iteration j: shown on the state after it, as the text replay does
+            "violated": [rep.property] if viol == it else [],
+            "first_violation": viol == it,
+            "poses": [[float(pose[0, k]), float(pose[1, k])] for k in range(params.n_robots)],
+            "heading": heading,
+            "waiting": [],
+            "stable_window": 0,
+        }
+        steps.append(entry)
+        prev_cells = entry["cells"]
     t = rep.trace
     return {
         "mode": "trace",
