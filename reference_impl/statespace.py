@@ -295,10 +295,11 @@ def _clear(links, ok, out):  # type: ignore[no-untyped-def]
 
 def successors(  # type: ignore[no-untyped-def]
     rows, lo, hi, n, cap, threshold, pair_a, pair_b, link_index, subset_index, dist,
-    fvals, nf, leaves, leaf_ok, leaf_arr,
+    fvals, nf, leaves, leaf_ok, leaf_arr, twin,
 ):  # fmt: skip
     """Step rows ``lo .. hi-1`` under every environment choice but silence, into
-    ``leaves[r - lo, link set, arrival subset]``.  Not compiled here:
+    ``leaves[r - lo, link set, arrival subset]``; a row whose ``twin[r - lo]`` is set
+    is skipped (:func:`_twins`: its leaves are its twin's).  Not compiled here:
     kernels.compile_explorer binds it to a rule's kernels, as the engine's loop is.
 
     One iteration is a sequence of robot turns, and robot ``i``'s turn depends only on
@@ -334,6 +335,7 @@ def successors(  # type: ignore[no-untyped-def]
     SC = np.zeros((n, n), np.bool_)
     SA = np.zeros((n, n), np.bool_)
     SR = np.zeros((n, n), np.bool_)
+    can_arrive = np.zeros(n, np.bool_)
     out_rows = leaves.reshape(leaves.shape[0] * n_links * n_sub, leaves.shape[3])
     S0 = np.zeros(n, np.bool_)
     links = np.zeros((n, n), np.bool_)
@@ -346,6 +348,8 @@ def successors(  # type: ignore[no-untyped-def]
     olds = np.empty(n * n + 1, np.int64)
     for r in range(lo, hi):
         out = r - lo
+        if twin[out] >= 0:
+            continue
         now = _decode(rows, r, n, cap, fvals, fI, fD, E, C, A, R, S0)
         if threshold >= 0:  # Check Expiration reads nothing the environment chooses
             for h in range(n):
@@ -368,40 +372,47 @@ def successors(  # type: ignore[no-untyped-def]
             n_choices[i] = (2 if is_trav[i] else 1) << free
         i = 0
         choice[0] = 0
-        if n_choices[0] > 1:
-            _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, 0)
+        fresh = True
         while i >= 0:
             if choice[i] == n_choices[i]:
                 i -= 1
                 if i >= 0:
                     choice[i] += 1
                 continue
+            me = np.int64(i)  # not a literal: one compiled kernel for every robot
+            if fresh:
+                # Robot i's turn up to its first choice, the same for all of them, so
+                # done once: whether it can arrive (its task before any of its merges,
+                # which may rewrite it), then its merges with the lower robots, whose
+                # links were chosen before.
+                fresh = False
+                t = I[i, i, 0]
+                can_arrive[i] = A[i] and (t == _T0 or t == _T1 or t == _T2)
+                for j in range(i):
+                    if links[i, j]:
+                        merge(I, D, A, me, np.int64(j), now)
+                if n_choices[i] > 1:  # else no sibling comes back to this point
+                    _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i)
             c = choice[i]
-            if c > 0:  # the arrays hold a sibling's turns: back to before robot i's
+            if c > 0:  # the arrays hold a sibling's turns: back to where they began
                 _restore(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i)
-            arrive = False
             if is_trav[i]:
-                arrive = (c & 1) == 1
+                if (c & 1) == 1 and can_arrive[i]:
+                    R[i] = True
                 c >>= 1
-            for q in range(n_free[i]):
+            for q in range(n_free[i]):  # the links this choice brings up, in id order
                 j = partner[i, q]
                 up = ((c >> q) & 1) == 1
                 links[i, j] = up
                 links[j, i] = up
-            t = I[i, i, 0]
-            if arrive and A[i] and (t == _T0 or t == _T1 or t == _T2):
-                R[i] = True
-            me = np.int64(i)  # not a literal: one compiled kernel for every robot
-            for j in range(n):
-                if links[i, j]:
+                if up:
                     merge(I, D, A, me, np.int64(j), now)
             _b, _a, target = turn(I, D, E, C, A, R, me, now, 0.0)
             heartbeat(I, D, me, now, 0.0 if target == NO_PLACE else dist[i, target])
             if i + 1 < n:
                 i += 1
                 choice[i] = 0
-                if n_choices[i] > 1:  # else no sibling comes back to this point
-                    _save(fI, fD, E, C, A, R, SI, SD, SE, SC, SA, SR, i)
+                fresh = True
                 continue
             lm = 0  # a leaf: every choice made
             for p in range(n_pairs):
@@ -426,10 +437,43 @@ def successors(  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True)
+def _twins(n, lo, hi, states, table, twin):  # type: ignore[no-untyped-def]
+    """``twin[r - lo]``: the offset in ``lo .. hi-1`` of row ``r`` with every silent
+    flag cleared, or -1 (``r`` has none, or that row is not in the range).
+
+    Silence is for good and changes only which links can come up (a silent robot's
+    stay down; nothing a kernel reads): so the leaves of a row with silent robots are
+    its twin's leaves on the link sets that leave them out, with the flags stamped
+    (:func:`_insert`).  In breadth-first order a row and its twin are mostly found
+    together, from one parent, so most silent rows are stepped for nothing but that."""
+    wp = states.shape[1]
+    s_off = 6 * n * n + 4
+    row = np.empty((1, wp), np.int16)
+    rw = row.view(np.int64)
+    words = states.view(np.int64)
+    for r in range(lo, hi):
+        twin[r - lo] = -1
+        quiet = False
+        for k in range(n):
+            if states[r, s_off + 5 * k] != 0:
+                quiet = True
+        if not quiet:
+            continue
+        for c in range(wp):
+            row[0, c] = states[r, c]
+        for k in range(n):
+            row[0, s_off + 5 * k] = 0
+        e = table[_lookup(table, words, _hash(rw, 0), rw, 0)]
+        t = np.int64(e & _LOW) - 1
+        if lo <= t < hi:
+            twin[r - lo] = t - lo
+
+
+@njit(cache=True)
 def _insert(  # type: ignore[no-untyped-def]
     n, base, lo, hi, max_silent, pair_a, pair_b, link_masks, leaves, leaf_ok, leaf_arr,
-    states, count, parent, via, table, src, env, dst, n_edges, record_edges, transitions,
-    max_states, room,
+    twin, states, count, parent, via, table, src, env, dst, n_edges, record_edges,
+    transitions, max_states, room,
 ):  # fmt: skip
     """Take the successors of rows ``lo .. hi-1`` (their leaves from row ``base`` on)
     in the Python explorer's order (silence, link set, arrivals), stamping each
@@ -462,6 +506,8 @@ def _insert(  # type: ignore[no-untyped-def]
                 or (record_edges and n_edges + room > src.shape[0])):  # fmt: skip
             return count, n_edges, transitions, head, _FULL
         out = head - base
+        if twin[out] >= 0:
+            out = twin[out]
         n_sil = 0
         for k in range(n):
             if states[head, s_off + 5 * k] != 0:
@@ -495,8 +541,9 @@ def _insert(  # type: ignore[no-untyped-def]
                         break
                     for c in range(wp):
                         succ[nt, c] = leaves[out, li, si, c]
-                    if sil_opts[o] >= 0:
-                        succ[nt, s_off + 5 * sil_opts[o]] = 1
+                    for k in range(n):  # a twin's leaves lack the row's own silence
+                        if (quiet >> k) & 1:
+                            succ[nt, s_off + 5 * k] = 1
                     codes[nt] = (sil_opts[o] + 1) + (n + 1) * (li + n_links * leaf_arr[out, li, si])
                     h = _hash(sw, nt)
                     hashes[nt] = h
@@ -747,6 +794,7 @@ def explore_space(
     leaves = np.zeros((chunk, n_links, n_sub, wp), np.int16)
     leaf_ok = np.zeros((chunk, n_links, n_sub), np.bool_)
     leaf_arr = np.zeros((chunk, n_links, n_sub), np.int64)
+    twin = np.full(chunk, -1, np.int64)
     states = np.zeros((1024, wp), np.int16)
     states[0, :w] = init
     table = _seed(states)
@@ -760,8 +808,9 @@ def explore_space(
     room = (n + 1) * n_links * n_sub  # the most successors of a row
     # compile (or load) both functions on an empty range first: seconds are search time
     succ(states, 0, 0, n, cap, threshold, pa, pb, index, sub_index, dist, fvals, nf, leaves,
-         leaf_ok, leaf_arr)  # fmt: skip
-    _insert(n, 0, 0, 0, max_silent, pa, pb, masks, leaves, leaf_ok, leaf_arr, states, count,
+         leaf_ok, leaf_arr, twin)  # fmt: skip
+    _twins(n, 0, 0, states, table, twin)
+    _insert(n, 0, 0, 0, max_silent, pa, pb, masks, leaves, leaf_ok, leaf_arr, twin, states, count,
             parent, via, table, src, env, dst, n_edges, edges, transitions, max_states,
             room)  # fmt: skip
     _rehash(np.zeros(1, np.uint64), states.view(np.int64), 0)
@@ -771,9 +820,10 @@ def explore_space(
             end = count
             while head < end and not capped:
                 hi = min(end, head + chunk)
+                _twins(n, head, hi, states, table, twin)
                 nf = succ(
                     states, head, hi, n, cap, threshold, pa, pb, index, sub_index, dist,
-                    fvals, nf, leaves, leaf_ok, leaf_arr,
+                    fvals, nf, leaves, leaf_ok, leaf_arr, twin,
                 )  # fmt: skip
                 if nf < 0:
                     raise ValueError(
@@ -785,7 +835,7 @@ def explore_space(
                 while True:
                     count, n_edges, transitions, done, why = _insert(
                         n, head, done, hi, max_silent, pa, pb, masks, leaves, leaf_ok,
-                        leaf_arr, states, count, parent, via, table, src, env, dst, n_edges,
+                        leaf_arr, twin, states, count, parent, via, table, src, env, dst, n_edges,
                         edges, transitions, max_states, room,
                     )  # fmt: skip
                     if why != _FULL:

@@ -41,9 +41,10 @@ def _rows(n: int) -> tuple[tuple[tuple[int, float], ...], ...]:
     return distance_table(n, [[1.0], [0.5], [1.0], [0.75]][:n])
 
 
-def python_space(profile: str, n: int, threshold: int, max_depth: int | None):
+def python_space(profile: str, n: int, threshold: int, max_depth: int | None, max_silent: int = 1):
     """The Python explorer, monitor-free: (keys in discovery order, levels, transitions)."""
-    im = IterationModel.of(PROFILES[profile], Scenario("t", _params(n, threshold), _rows(n)))
+    scenario = Scenario("t", _params(n, threshold), _rows(n), max_silent=max_silent)
+    im = IterationModel.of(PROFILES[profile], scenario)
     abstract = abstract_key(threshold, 0, 0)
     ghost = Ghost(idle_wait=(0,) * n, busy=(False,) * n)
     order, levels, transitions = reachable(im, lambda s: abstract(s, ghost)[0], max_depth)
@@ -67,6 +68,19 @@ def test_same_states_levels_and_transitions(profile, n, threshold, depth):
     # the same states in the same order (the environment choices are taken alike)
     assert [sp.key(i) for i in range(sp.states)] == order
     assert sp.exhausted == (depth is None)
+
+
+@pytest.mark.parametrize(("profile", "max_silent"), [("authors", 2), ("sound", 3)])
+def test_silent_rows_borrow_their_twins_leaves(profile, max_silent):
+    """A row with silent robots is not stepped when its twin (no one silent) is in the
+    same chunk: its successors are the twin's leaves on the links that leave the silent
+    robots out.  Two and three robots silent at once, to depth 3, equal the model's."""
+    order, levels, transitions, _ = python_space(profile, 3, 1, 3, max_silent)
+    sp = compiled(profile, 3, 1, max_depth=3, max_silent=max_silent)
+    assert (sp.levels, sp.transitions) == (levels, transitions)
+    assert [sp.key(i) for i in range(sp.states)] == order
+    silent = [sum(sp.key(i)[h][5] for h in range(3)) for i in range(sp.states)]
+    assert max(silent) == min(max_silent, 3)
 
 
 @pytest.mark.slow
