@@ -23,6 +23,7 @@ from mrtm.model.errors import MrtmError
 COMMAND_MODULES = (
     "mrtm.properties.commands",
     "mrtm.reference_impl.commands",
+    "mrtm.reference_impl.sweep_cli",
     "mrtm.traces.commands",
     "mrtm.tools.commands",
 )
