@@ -24,7 +24,16 @@ from mrtm.model.outputs import (
     write_json,
 )
 
-from .config import MAX_ROBOTS, PAPER_ITERATIONS, PAPER_TRIALS, STANDARD_DISTANCES, SimConfig
+from .config import (
+    MAX_ROBOTS,
+    MAX_SWARM_ROBOTS,
+    PAPER_ITERATIONS,
+    PAPER_TRIALS,
+    STANDARD_DISTANCES,
+    SimConfig,
+    check_sizes,
+    read_world,
+)
 from .progress import Progress
 
 if TYPE_CHECKING:  # the simulator and the reports import numba and matplotlib: the
@@ -92,11 +101,24 @@ def register(sub: Any) -> None:
         "--rule",
         help="a user's rule module:attr (a Profile or MergeRule) instead of --profile",
     )
-    s.add_argument("--robots", type=int_in(1, MAX_ROBOTS), default=5, help="number of robots N")
-    s.add_argument("--treasures", type=int_in(1, 5), default=5, help="number of treasures T (1..5)")
     s.add_argument(
-        "--range", type=nonneg_float, default=0.5, dest="sensing_range", help="sensing range (m)"
-    )
+        "--world", default="authors",
+        help="'authors' (the paper's arena, up to 83 robots), 'swarm' (an arena grown at the "
+        "authors' density, up to 10,000 robots) or a TOML world file (docs/worlds.md)",
+    )  # fmt: skip
+    # the limits are the world's: checked once the world is read (cmd_simulate)
+    s.add_argument(
+        "--robots", type=int_in(-MAX_COUNT, MAX_COUNT), default=5,
+        help=f"number of robots N (authors: 1..{MAX_ROBOTS}; swarm: 1..{MAX_SWARM_ROBOTS:,})",
+    )  # fmt: skip
+    s.add_argument(
+        "--treasures", type=int_in(-MAX_COUNT, MAX_COUNT),
+        help="number of treasures T (default: all of the world's; authors: 1..5)",
+    )  # fmt: skip
+    s.add_argument(
+        "--range", type=nonneg_float, dest="sensing_range",
+        help="sensing range (m; default: the world's, 0.5 in the presets)",
+    )  # fmt: skip
     s.add_argument("--expiration", type=_expiration, default=300, help="threshold or 'off'")
     s.add_argument("--iterations", type=iterations, default=PAPER_ITERATIONS)
     s.add_argument("--seed", type=int_in(0, 2**32 - 1), default=101)
@@ -379,9 +401,12 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from .sim import METRICS, simulate_model
 
     label, rule = _rule(args)
+    world = read_world(args.world)
+    check_sizes(world, args.robots, args.treasures, "--robots", "--treasures")
     config = SimConfig(
         profile=label,
         rule=rule,
+        world=world,
         n_robots=args.robots,
         n_treasures=args.treasures,
         sensing_range=args.sensing_range,

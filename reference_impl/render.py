@@ -38,11 +38,13 @@ GIF_DPI = 100
 LinksAt = Callable[[int, np.ndarray], Sequence[tuple[int, int]]]
 
 
-def draw_arena(ax, layout: world.Layout) -> None:
-    ax.set_xlim(*world.ARENA_X)
-    ax.set_ylim(*world.ARENA_Y)
+def draw_arena(ax, layout: world.Layout, arena: world.World | None = None) -> None:
+    """The arena's walls and places; ``arena`` gives the walls (default: the authors')."""
+    bounds = arena if arena is not None else world.World.authors()
+    ax.set_xlim(*bounds.arena_x)
+    ax.set_ylim(*bounds.arena_y)
     ax.set_aspect("equal")
-    ax.add_patch(_rect())
+    ax.add_patch(_rect(bounds))
     tx, ty = zip(*layout.treasures, strict=True)
     ax.scatter(tx, ty, marker="*", s=160, color="gold", edgecolor="k", zorder=3, label="treasure")
     cx, cy = zip(*layout.chargers, strict=True)
@@ -62,13 +64,14 @@ def draw_arena(ax, layout: world.Layout) -> None:
     ax.set_ylabel("y (m)")
 
 
-def _rect():
+def _rect(arena: world.World):
     from matplotlib.patches import Rectangle
 
+    (x0, x1), (y0, y1) = arena.arena_x, arena.arena_y
     return Rectangle(
-        (world.ARENA_X[0], world.ARENA_Y[0]),
-        world.ARENA_X[1] - world.ARENA_X[0],
-        world.ARENA_Y[1] - world.ARENA_Y[0],
+        (x0, y0),
+        x1 - x0,
+        y1 - y0,
         fill=False,
         lw=1.5,
         color="0.3",
@@ -163,8 +166,10 @@ def _move(label, offset: tuple[float, float], ha: str, va: str) -> None:
 def _title(result: RunResult, upto: int | None = None) -> str:
     c = result.config
     exp = "off" if c.expiration is None else str(c.expiration)
+    # the authors' world goes unnamed: it is the one every earlier picture shows
+    where = "" if c.world == "authors" else f" in world {c.resolved_world.name}"
     head = (
-        f"{c.profile}: N={c.n_robots}, T={c.n_treasures}, range {c.sensing_range:g}, "
+        f"{c.profile}{where}: N={c.n_robots}, T={c.n_treasures}, range {c.sensing_range:g}, "
         f"expiration {exp}, seed {c.seed}"
     )
     if upto is not None:
@@ -188,7 +193,7 @@ def render_png(result: RunResult, path: Path, links_at: LinksAt, every: int) -> 
     assert result.poses is not None, "record poses to render"
     layout = result.config.layout
     fig, ax = plt.subplots(figsize=(9, 6.2), dpi=DPI)
-    draw_arena(ax, layout)
+    draw_arena(ax, layout, result.config.resolved_world)
     log = result.poses
     for i in range(log.shape[2]):
         ax.plot(
@@ -229,7 +234,7 @@ def render_gif(result: RunResult, path: Path, links_at: LinksAt, every: int, fps
     n = log.shape[2]
     # 1000 x 660 pixels: large enough that 10-point labels and an 11-point title read
     fig, ax = plt.subplots(figsize=(10, 6.6), dpi=GIF_DPI)
-    draw_arena(ax, result.config.layout)
+    draw_arena(ax, result.config.layout, result.config.resolved_world)
     trails = [
         ax.plot([], [], color=COLORS[i % len(COLORS)], lw=1, alpha=0.6)[0] for i in range(n)
     ]

@@ -77,8 +77,10 @@ def place_table(layout: world.Layout) -> np.ndarray:
 
 
 def start_poses(config: SimConfig) -> np.ndarray:
-    """Initial poses after the authors' one zero-velocity ``robotarium.step()``."""
-    return world.zero_velocity_step(world.initial_poses(config.n_robots, config.seed))
+    """The world's initial poses after the authors' one zero-velocity ``robotarium.step()``
+    (in the ``authors`` world, the Robotarium generator's: bit for bit the authors' run)."""
+    poses = config.resolved_world.initial_poses(config.n_robots, config.seed)
+    return world.zero_velocity_step(poses)
 
 
 def links_at(

@@ -29,7 +29,6 @@ from mrtm.model.receipt import movement_target
 from mrtm.properties.catalog import ALGEBRA, CATALOG, RUN_PROPERTIES
 from mrtm.properties.monitors import Monitor
 from mrtm.reference_impl.sim import place_table
-from mrtm.reference_impl.world import ARENA_X, ARENA_Y
 
 from .format import describe_action
 from .replay import Replay
@@ -264,8 +263,8 @@ def sim_view(rep: Any) -> dict[str, Any]:
         "treasures": params.n_treasures,
         "chargers": params.n_chargers,
         "arena": {
-            "x": list(ARENA_X),
-            "y": list(ARENA_Y),
+            "x": list(run.config.resolved_world.arena_x),
+            "y": list(run.config.resolved_world.arena_y),
             "places": places,
             "arrival": layout.arrival,
         },  # fmt: skip
