@@ -67,6 +67,114 @@ def target_distance(x, y, place, places):  # type: ignore[no-untyped-def]
     return physics.distance(x, y, places[place, 0], places[place, 1])
 
 
+@njit(cache=True, inline="always")
+def _record(pairs, m, a, b):  # type: ignore[no-untyped-def]
+    """Pair ``m`` is ``(a, b)`` if ``pairs`` has room for it (else it is only counted)."""
+    if m < pairs.shape[0]:
+        pairs[m, 0] = a
+        pairs[m, 1] = b
+    return m + 1
+
+
+@njit(cache=True)
+def pairs_of_matrix(links, pairs):  # type: ignore[no-untyped-def]
+    """The pairs ``a < b`` set in ``links``, in order, into ``pairs``; returns how many
+    there are (more than ``pairs`` holds: only the first are written)."""
+    n = links.shape[0]
+    m = 0
+    for a in range(n):
+        for b in range(a + 1, n):
+            if links[a, b]:
+                m = _record(pairs, m, a, b)
+    return m
+
+
+@njit(cache=True)
+def pairs_in_range(poses, sense, key, order, pairs):  # type: ignore[no-untyped-def]
+    """The pairs ``a < b`` that Check Connectivity links (:func:`linked`, the model's
+    test), found without visiting all N^2 pairs: robots are sorted into square cells
+    of side ``sense``, and a robot is tested only against those of its own and the
+    eight cells around it, which hold every robot nearer than ``sense``.  Returns how
+    many pairs there are; more than ``pairs`` holds are counted, not written.  The
+    order of the pairs is unspecified (:func:`adjacency` sorts the neighbours)."""
+    n = poses.shape[1]
+    if n < 2 or not sense > 0:
+        return 0
+    x0 = poses[0, 0]
+    y0 = poses[1, 0]
+    x1 = x0
+    y1 = y0
+    for i in range(n):
+        x0 = min(x0, poses[0, i])
+        y0 = min(y0, poses[1, i])
+        x1 = max(x1, poses[0, i])
+        y1 = max(y1, poses[1, i])
+    # a hair wider than the range, so that rounding in the cell arithmetic cannot put
+    # two robots nearer than the range two cells apart
+    side = sense * 1.000001 + 1e-12 * (abs(x0) + abs(x1) + abs(y0) + abs(y1) + 1.0)
+    # at most about 4 n cells: a range far below the spread must not make a grid of
+    # billions of cells (bigger cells still hold every pair in range)
+    while ((x1 - x0) / side + 1) * ((y1 - y0) / side + 1) > 4 * n + 16:
+        side *= 2
+    cols = np.int64((x1 - x0) / side) + 3  # a spare column and row on every side
+    rows = np.int64((y1 - y0) / side) + 3
+    first = np.zeros(cols * rows + 1, np.int64)  # counting sort of the robots by cell
+    for i in range(n):
+        key[i] = (
+            (np.int64((poses[0, i] - x0) / side) + 1) * rows
+            + np.int64((poses[1, i] - y0) / side)
+            + 1
+        )
+        first[key[i] + 1] += 1
+    for c in range(cols * rows):
+        first[c + 1] += first[c]
+    for i in range(n):  # robots of a cell in ascending id order
+        order[first[key[i]]] = i
+        first[key[i]] += 1
+    for c in range(cols * rows, 0, -1):  # back to each cell's first place
+        first[c] = first[c - 1]
+    first[0] = 0
+    m = 0
+    for i in range(n):
+        for dx in range(-1, 2):
+            for dy in range(-1, 2):
+                c = key[i] + dx * rows + dy
+                for q in range(first[c], first[c + 1]):
+                    j = order[q]
+                    if j > i and linked(poses[0, i], poses[1, i], poses[0, j], poses[1, j], sense):
+                        m = _record(pairs, m, i, j)
+    return m
+
+
+@njit(cache=True)
+def adjacency(n, pairs, n_pairs, start, nbr):  # type: ignore[no-untyped-def]
+    """Each robot's neighbours, ascending (the order the authors merge in):
+    ``nbr[start[i] : start[i + 1]]``."""
+    for i in range(n + 1):
+        start[i] = 0
+    for q in range(n_pairs):
+        start[pairs[q, 0] + 1] += 1
+        start[pairs[q, 1] + 1] += 1
+    for i in range(n):
+        start[i + 1] += start[i]
+    fill = start[:n].copy()
+    for q in range(n_pairs):
+        a = pairs[q, 0]
+        b = pairs[q, 1]
+        nbr[fill[a]] = b
+        fill[a] += 1
+        nbr[fill[b]] = a
+        fill[b] += 1
+    for i in range(n):  # insertion sort: a robot has few neighbours
+        for q in range(start[i] + 1, start[i + 1]):
+            v = nbr[q]
+            p = q - 1
+            while p >= start[i] and nbr[p] > v:
+                nbr[p + 1] = nbr[p]
+                p -= 1
+            nbr[p + 1] = v
+
+
 def run(
     poses,
     I,
@@ -101,6 +209,16 @@ def run(
     the poses every ``record_every`` iterations.
     """
     n = poses.shape[1]
+    # the link pairs (a < b) of the iteration, and each robot's neighbours from them
+    pairs = np.empty((4 * n + 16, 2), np.int64)
+    n_pairs = pairs_of_matrix(links, pairs)
+    if n_pairs > pairs.shape[0]:
+        pairs = np.empty((n_pairs, 2), np.int64)
+        n_pairs = pairs_of_matrix(links, pairs)
+    start = np.zeros(n + 1, np.int64)
+    nbr = np.empty(2 * pairs.shape[0], np.int64)
+    key = np.empty(n, np.int64)
+    order = np.empty(n, np.int64)
     step = np.zeros(n)
     tx = np.empty(n)
     ty = np.empty(n)
@@ -116,13 +234,24 @@ def run(
             for a in range(n):
                 for b in range(n):
                     links[a, b] = imposed[row, a, b]
+            n_pairs = pairs_of_matrix(links, pairs)
+            if n_pairs > pairs.shape[0]:
+                pairs = np.empty((2 * n_pairs, 2), np.int64)
+                n_pairs = pairs_of_matrix(links, pairs)
         else:
-            for a in range(n):
-                links[a, a] = False
-                for b in range(a + 1, n):
-                    ok = linked(poses[0, a], poses[1, a], poses[0, b], poses[1, b], sense)
-                    links[a, b] = ok
-                    links[b, a] = ok
+            for q in range(n_pairs):  # only the last iteration's links were set
+                links[pairs[q, 0], pairs[q, 1]] = False
+                links[pairs[q, 1], pairs[q, 0]] = False
+            n_pairs = pairs_in_range(poses, sense, key, order, pairs)
+            if n_pairs > pairs.shape[0]:  # more links than room: grow, find them again
+                pairs = np.empty((2 * n_pairs, 2), np.int64)
+                n_pairs = pairs_in_range(poses, sense, key, order, pairs)
+            for q in range(n_pairs):
+                links[pairs[q, 0], pairs[q, 1]] = True
+                links[pairs[q, 1], pairs[q, 0]] = True
+        if nbr.shape[0] < 2 * n_pairs:
+            nbr = np.empty(2 * pairs.shape[0], np.int64)
+        adjacency(n, pairs, n_pairs, start, nbr)
         if threshold >= 0:
             for h in range(n):
                 expire(I, D, h, now, threshold)
@@ -132,9 +261,8 @@ def run(
         for i in range(n):
             if arrives(poses[0, i], poses[1, i], I[i, i, 1], places, radius):
                 R[i] = True
-            for j in range(n):
-                if links[i, j]:
-                    merge(I, D, A, i, j, now)
+            for q in range(start[i], start[i + 1]):  # in ascending id order
+                merge(I, D, A, i, nbr[q], now)
             before, after, target = turn(I, D, E, C, A, R, i, now, step[i])
             count(metrics, before, after)
             if target != NO_PLACE:

@@ -68,9 +68,7 @@ def test_engine_equals_model_on_paper_world(profile, expiration, iterations):
 
 
 @pytest.mark.untraced
-@pytest.mark.parametrize(
-    "iterations", [300, pytest.param(600, marks=pytest.mark.slow)]
-)
+@pytest.mark.parametrize("iterations", [300, pytest.param(600, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("profile", ["lww", "cbaa", "lease", "authors_noexp"])
 def test_engine_equals_model_for_the_alternatives(profile, iterations):
     r = assert_identical(SimConfig(profile=profile, expiration=20, iterations=iterations, seed=12))
@@ -78,9 +76,7 @@ def test_engine_equals_model_for_the_alternatives(profile, iterations):
 
 
 @pytest.mark.untraced
-@pytest.mark.parametrize(
-    "iterations", [250, pytest.param(600, marks=pytest.mark.slow)]
-)
+@pytest.mark.parametrize("iterations", [250, pytest.param(600, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("name", sorted(USER_RULES))
 def test_engine_equals_model_for_user_rules(name, iterations):
     config = SimConfig(
@@ -309,3 +305,46 @@ def test_kernel_cache_names_come_from_the_sources_as_imported(monkeypatch):
     before = kernels._fingerprint()
     monkeypatch.setattr(Path, "read_bytes", lambda self: b"# edited after import\n")
     assert kernels._fingerprint() == before
+
+
+@st.composite
+def _crowds(draw):  # type: ignore[no-untyped-def]
+    """Robots in a square of ``spread`` ranges (1 to 1,000), some of them coincident."""
+    sense = draw(st.sampled_from([0.0, 1e-9, 0.05, 0.5, 3.0]))
+    spread = draw(st.sampled_from([1.0, 3.0, 10.0, 1000.0])) * max(sense, 1e-3)
+    at = st.floats(-spread / 2, spread / 2, allow_nan=False)
+    points = draw(st.lists(st.tuples(at, at), min_size=0, max_size=60))
+    return points + points[: draw(st.integers(0, 3))], sense
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(_crowds())
+def test_the_cell_search_finds_exactly_the_linked_pairs(crowd):
+    """The engine's neighbour search (cells of the sensing range) gives the same link
+    set as testing every pair with the model's Check Connectivity, and the neighbour
+    lists in ascending id order: crowds from one to a thousand ranges wide, coincident
+    robots, a range of 0."""
+    import numpy as np
+
+    from mrtm.model.connectivity import linked
+    from mrtm.reference_impl.engine import adjacency, pairs_in_range
+
+    pts, sense = crowd
+    n = len(pts)
+    poses = np.zeros((3, n))
+    for i, (x, y) in enumerate(pts):
+        poses[0, i], poses[1, i] = x, y
+    want = sorted(
+        (a, b) for a in range(n) for b in range(a + 1, n) if linked(*pts[a], *pts[b], sense)
+    )
+    pairs = np.empty((2, 2), np.int64)  # too small on purpose: counted, not written
+    m = pairs_in_range(poses, sense, np.empty(n, np.int64), np.empty(n, np.int64), pairs)
+    assert m == len(want)
+    pairs = np.empty((max(m, 1), 2), np.int64)
+    m = pairs_in_range(poses, sense, np.empty(n, np.int64), np.empty(n, np.int64), pairs)
+    assert sorted(map(tuple, pairs[:m].tolist())) == want
+    start, nbr = np.zeros(n + 1, np.int64), np.empty(max(2 * m, 1), np.int64)
+    adjacency(n, pairs, m, start, nbr)
+    for i in range(n):
+        mine = sorted([b for a, b in want if a == i] + [a for a, b in want if b == i])
+        assert nbr[start[i] : start[i + 1]].tolist() == mine
