@@ -20,6 +20,7 @@ is executed: the log and the table's metadata are JSON.
 
 from __future__ import annotations
 
+import _thread
 import contextlib
 import dataclasses
 import hashlib
@@ -29,12 +30,13 @@ import math
 import os
 import random
 import shutil
+import signal
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mrtm import __version__
+from mrtm import __version__, _stop
 from mrtm.model import ConfigError
 
 from .config import SimConfig
@@ -462,23 +464,61 @@ def cluster(workers: int = 0, scheduler: str | None = None, **connect_args: Any)
         return
     from distributed import Client, LocalCluster
 
-    # spawned worker processes inherit this environment: the same kernel cache
-    # ($MRTM_CACHE_DIR), so each worker loads the kernels this machine compiled
-    local = LocalCluster(
-        n_workers=workers,
-        threads_per_worker=1,
-        processes=True,
-        dashboard_address=None,
-        silence_logs=logging.ERROR,
-    )
+    with contextlib.ExitStack() as stack:
+        # spawned worker processes inherit this environment: the same kernel cache
+        # ($MRTM_CACHE_DIR), so each worker loads the kernels this machine compiled
+        local = stack.enter_context(
+            LocalCluster(
+                n_workers=0,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.CRITICAL,  # a cancelled task's log lines, at Ctrl-C
+            )
+        )
+        client = stack.enter_context(Client(local, set_as_default=False))
+        with _ctrl_c_ignored(workers):
+            local.scale(workers)
+        client.wait_for_workers(workers)
+        yield client
+
+
+@contextlib.contextmanager
+def _ctrl_c_ignored(spawns: int) -> Iterator[None]:
+    """Ctrl-C ignored until ``spawns`` more worker processes are started; they ignore
+    it for good (a spawned process keeps an ignored signal ignored, and Python leaves
+    it so).  Ctrl-C, sent to the whole process group, is then this process's alone,
+    which cancels the work and closes the cluster; each worker would print a
+    traceback.  Blocking SIGINT instead would lose nothing, but a spawned process
+    starts with no signal blocked; so the window is kept to the spawns (milliseconds),
+    not the workers' start (a second)."""
+    import time
+
+    import psutil  # (a dependency of distributed)
+
+    me = psutil.Process()
+
+    def spawned() -> set[int]:
+        found = set()
+        for child in me.children():
+            with contextlib.suppress(psutil.Error):
+                if "spawn_main" in " ".join(child.cmdline()):
+                    found.add(child.pid)
+        return found
+
+    before = spawned()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)  # (main thread: where handlers live)
     try:
-        client = Client(local, set_as_default=False)
-        try:
-            yield client
-        finally:
-            client.close()
+        yield
+        deadline = time.monotonic() + 30
+        while len(spawned() - before) < spawns and time.monotonic() < deadline:
+            time.sleep(0.005)
     finally:
-        local.close()
+        signal.signal(signal.SIGINT, old)
+        if _stop._PENDING[0]:
+            # a Ctrl-C that mrtm._stop held back in an import came due in the window,
+            # where its redelivery found the signal ignored: delivered again now
+            _thread.interrupt_main()
 
 
 def _worker_version() -> str:
@@ -559,13 +599,15 @@ def run_sweep(
     progress: Callable[[int, int], None] | None = None,
     say: Callable[[str], None] | None = None,
     connect_args: dict[str, Any] | None = None,
+    client: Any = None,
 ) -> list[dict[str, Any]]:
     """Run (or resume) ``design`` and write its rows, sorted by (cell, trial), to
     ``table``; returns them.
 
     Everything is checked before any trial runs: the design's configurations, a
     table or checkpoint of another design at ``table`` (refused), the scheduler.
-    ``workers=0`` runs serially here; ``scheduler`` names an existing Dask cluster.
+    ``workers=0`` runs serially here; ``scheduler`` names an existing Dask cluster;
+    ``client``, a Dask client of the caller's, is used as it is (and left open).
     Each finished batch is appended to the checkpoint log; ``say`` hears what was
     resumed.  Ctrl-C raises KeyboardInterrupt with the finished batches kept.
     """
@@ -585,11 +627,13 @@ def run_sweep(
             store.design_file.write_text(
                 json.dumps({"fingerprint": design.fingerprint(), **design.to_dict()}) + "\n"
             )
-            with (
-                cluster(workers, scheduler, **(connect_args or {})) as client,
-                store.log.open("a") as log,
-            ):
-                for rows in execute(client, work):
+            where = (
+                contextlib.nullcontext(client)
+                if client is not None
+                else cluster(workers, scheduler, **(connect_args or {}))
+            )
+            with where as dask, store.log.open("a") as log:
+                for rows in execute(dask, work):
                     log.write("".join(json.dumps(r) + "\n" for r in rows))
                     log.flush()
                     done.update(((r["cell"], r["trial"]), r) for r in rows)
