@@ -38,10 +38,18 @@ def _arrays(state: State) -> tuple[np.ndarray, np.ndarray]:
     n = len(state.robots)
     ints = np.empty((n, n, 5), np.int64)
     dists = np.empty((n, n))
+    # the initial state shares one schedule among all robots: convert it once (N^2
+    # receipts one by one took 0.7 s for 1,000 robots)
+    first: dict[int, int] = {}
     for h, rs in enumerate(state.robots):
-        for k, r in enumerate(rs.schedule):
-            ints[h, k] = (int(r.task), r.location, r.prev_location, r.timestamp, r.priority)
-            dists[h, k] = r.distance
+        seen = first.setdefault(id(rs.schedule), h)
+        if seen != h:
+            ints[h], dists[h] = ints[seen], dists[seen]
+            continue
+        ints[h] = [
+            (int(r.task), r.location, r.prev_location, r.timestamp, r.priority) for r in rs.schedule
+        ]
+        dists[h] = [r.distance for r in rs.schedule]
     return ints, dists
 
 
