@@ -397,12 +397,13 @@ def load_link_schedule(path: Path, n: int) -> LinkSchedule:
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
+    # a preset's limits are checked before the simulator (numba) loads
+    world = read_world(args.world)
+    check_sizes(world, args.robots, args.treasures, "--robots", "--treasures")
     from .fast import simulate_fast
     from .sim import METRICS, simulate_model
 
     label, rule = _rule(args)
-    world = read_world(args.world)
-    check_sizes(world, args.robots, args.treasures, "--robots", "--treasures")
     config = SimConfig(
         profile=label,
         rule=rule,

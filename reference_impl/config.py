@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from mrtm.model import ConfigError, Params, Profile, get_profile
 from mrtm.model.outputs import MAX_COUNT, MAX_ITERATIONS
+from mrtm.model.receipt import CHARGER_BASE, COLLECTION
 
 if TYPE_CHECKING:  # the world imports numba (seconds): the command line's parsers need
     from .world import Layout, World  # only this module's limits
@@ -20,6 +21,12 @@ if TYPE_CHECKING:  # the world imports numba (seconds): the command line's parse
 MAX_ROBOTS = 83
 #: The largest swarm (``--world swarm``) a configuration may ask for.
 MAX_SWARM_ROBOTS = 10_000
+#: Table 2's robots: the ``swarm`` world keeps their density of treasures and chargers.
+AUTHORS_ROBOTS = 5
+#: Place codes: treasures are ``0..CHARGER_BASE-1`` and chargers ``CHARGER_BASE..COLLECTION-1``
+#: (``mrtm.model.receipt``), so a world holds at most this many of each.
+MAX_TREASURES = CHARGER_BASE
+MAX_CHARGERS = COLLECTION - CHARGER_BASE
 #: Number of trials behind each column of Table 2, and iterations of a trial.
 PAPER_TRIALS = 20
 PAPER_ITERATIONS = 10_000
@@ -101,13 +108,11 @@ class SimConfig:
     def _check_world(self) -> None:
         """Read the world and fill in its defaults; the robot and treasure limits are its."""
         object.__setattr__(self, "world", read_world(self.world))
-        built = check_sizes(self.world, self.n_robots, self.n_treasures)
-        # the built world is this config's: cache it (resolved_world is a cached_property)
-        self.__dict__["resolved_world"] = built
+        count = check_sizes(self.world, self.n_robots, self.n_treasures)
         if self.n_treasures is None:
-            object.__setattr__(self, "n_treasures", len(built.treasures))
+            object.__setattr__(self, "n_treasures", count)
         if self.sensing_range is None:
-            object.__setattr__(self, "sensing_range", built.sensing_range)
+            object.__setattr__(self, "sensing_range", self.resolved_world.sensing_range)
 
     @cached_property
     def resolved_world(self) -> World:
@@ -199,23 +204,23 @@ def check_sizes(
     t: Any,
     robots: str = "n_robots",
     treasures: str = "n_treasures",
-) -> World:
-    """Validate a robot and a treasure count (``None``: all) against a world; build it.
+) -> int:
+    """Validate a robot and a treasure count (``None``: all) against a world.
 
+    Returns the world's treasure count.  A preset's limits are known here, without
+    building the world (nor loading numba: the command line checks its flags with it).
     ``robots`` and ``treasures`` name the counts in the messages (the command line's
     flags, ``--robots``, read ``--robots: must be in 1..83``).
 
     Examples
     --------
-    >>> len(check_sizes("swarm", 50, None).treasures)
+    >>> check_sizes("swarm", 50, None)
     50
     >>> check_sizes("swarm", 50, 5)
     Traceback (most recent call last):
     ...
     mrtm.model.errors.ConfigError: the swarm world of 50 robots has 50 treasures (the authors' density); n_treasures must be 50 or left out, got 5 (a world file can have any)
     """
-    from .world import build_world
-
     if world == "authors":
         most, where = MAX_ROBOTS, ""
     elif world == "swarm":
@@ -225,10 +230,14 @@ def check_sizes(
         where = f" in world {world.name!r} (the room its start placement has)"  # type: ignore[union-attr]
     if not _is_int(n) or not 1 <= n <= most:
         raise ConfigError(f"{_must(robots)} 1..{most:,}{where}, got {n!r}")
-    built = build_world(world, n)
-    count = len(built.treasures)
+    if world == "authors":
+        count = 5
+    elif world == "swarm":
+        count = swarm_counts(n)[0]
+    else:
+        count = len(world.treasures)  # type: ignore[union-attr]
     if t is None:
-        return built
+        return count
     if world == "swarm":
         # the density fixes the count: a free one would outlive a dataclasses.replace of
         # n_robots silently
@@ -238,9 +247,24 @@ def check_sizes(
                 f"{treasures} must be {count} or left out, got {t!r} (a world file can have any)"
             )
     elif not _is_int(t) or not 1 <= t <= count:
-        head = "the authors' layout" if world == "authors" else f"world {built.name!r}"
+        head = "the authors' layout" if world == "authors" else f"world {world.name!r}"  # type: ignore[union-attr]
         raise ConfigError(f"{head} has {count} treasures; {_must(treasures)} 1..{count}, got {t!r}")
-    return built
+    return count
+
+
+def swarm_counts(n: int) -> tuple[int, int]:
+    """Treasures and chargers of a swarm world of ``n`` robots: Table 2's 5 : 5 : 2
+    (robots : treasures : chargers, chargers rounded half up, at least one), each capped
+    at what the model's place codes hold (``docs/worlds.md`` derives it).
+
+    Examples
+    --------
+    >>> swarm_counts(5), swarm_counts(1), swarm_counts(3), swarm_counts(1000)
+    ((5, 2), (1, 1), (3, 1), (100, 100))
+    """
+    treasures = min(n * 5 // AUTHORS_ROBOTS, MAX_TREASURES)
+    chargers = min(max(1, (2 * n + AUTHORS_ROBOTS // 2) // AUTHORS_ROBOTS), MAX_CHARGERS)
+    return treasures, chargers
 
 
 def _must(name: str) -> str:

@@ -43,10 +43,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mrtm.model import ConfigError
-from mrtm.model.receipt import CHARGER_BASE, COLLECTION
 
 from . import physics
-from .config import MAX_SWARM_ROBOTS, WORLD_PRESETS
+from .config import (
+    AUTHORS_ROBOTS,
+    MAX_CHARGERS,
+    MAX_SWARM_ROBOTS,
+    MAX_TREASURES,
+    WORLD_PRESETS,
+    swarm_counts,
+)
 
 __all__ = [
     "ARENA_X",
@@ -233,16 +239,11 @@ def initial_poses(
 #: The names a world may be given by instead of a file, and the largest swarm a
 #: ``swarm`` world is built for (kept in the configuration: its parsers load no numba).
 PRESETS: tuple[str, ...] = WORLD_PRESETS
-#: Place codes: treasures are ``0..CHARGER_BASE-1`` and chargers ``CHARGER_BASE..COLLECTION-1``
-#: (``mrtm.model.receipt``), so a world holds at most this many of each.
-MAX_TREASURES = CHARGER_BASE
-MAX_CHARGERS = COLLECTION - CHARGER_BASE
 #: How robots may be placed at the start (see :class:`Start`).
 PLACEMENTS: tuple[str, ...] = ("robotarium", "scatter", "fixed")
 
 #: Table 2's setting, the density a ``swarm`` world keeps: 5 robots, 5 treasures and 2
 #: chargers in the Robotarium's 3.2 m x 2 m arena.
-AUTHORS_ROBOTS = 5
 AUTHORS_SENSING_RANGE = 0.5
 #: Seed of a swarm world's places: fixed, so that every trial of a world (every seed)
 #: has the same treasures, chargers and collection point, as the authors' trials do.
@@ -600,18 +601,11 @@ def _lattice(
     return axis(*arena_x), axis(*arena_y)
 
 
-def _swarm_counts(n: int) -> tuple[int, int]:
-    """Treasures and chargers of a swarm of ``n``: the authors' 5 : 5 : 2, capped."""
-    treasures = min(n * 5 // AUTHORS_ROBOTS, MAX_TREASURES)
-    chargers = min(max(1, (2 * n + AUTHORS_ROBOTS // 2) // AUTHORS_ROBOTS), MAX_CHARGERS)
-    return treasures, chargers
-
-
 def _swarm(n: int) -> World:
     scale = math.sqrt(n / AUTHORS_ROBOTS)
     ax = (ARENA_X[0] * scale, ARENA_X[1] * scale)
     ay = (ARENA_Y[0] * scale, ARENA_Y[1] * scale)
-    n_t, n_c = _swarm_counts(n)
+    n_t, n_c = swarm_counts(n)
     xs, ys = _lattice(ax, ay, PLACE_SPACING, PLACE_MARGIN)
     # the world's own seed, not the trial's: the same places in every trial
     nodes = np.random.RandomState(SWARM_SEED).choice(

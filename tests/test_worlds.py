@@ -164,7 +164,7 @@ def test_a_file_world_limits_robots_to_its_room_and_treasures_to_its_own() -> No
     ):
         SimConfig(world=w, n_treasures=6)
     assert SimConfig(world=w, n_treasures=2).layout.treasures == w.treasures[:2]
-    assert check_sizes(w, 5, None) is w
+    assert check_sizes(w, 5, None) == 5
 
 
 @pytest.mark.parametrize("spec", ["authors", "swarm", "file"])
