@@ -46,7 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mrtm.model import Params, Profile, Receipt, Schedule, machine
+from mrtm.model import ConfigError, Params, Profile, Receipt, Schedule, machine
 from mrtm.model.codegen import (
     TRACE,
     Graph,
@@ -466,6 +466,14 @@ def _load(src: str) -> types.ModuleType:
     return module
 
 
+#: The most robots the kernels are compiled for.  They are traced per ordered pair
+#: of robots, each trace as long as the schedule, so the code to compile grows as
+#: N^3 (benchmarks/bench_scale.py: 52k instructions at 10 robots, 455k at 20; a
+#: first compile of 15 robots takes minutes): beyond this a first run would compile
+#: for hours.  docs/scale.md says what lifts it.
+MAX_COMPILED_ROBOTS = 20
+
+
 def compile_profile(profile: Profile, params: Params) -> Kernels:
     """The compiled kernels of ``profile`` for ``params`` (generated and cached once).
 
@@ -473,7 +481,17 @@ def compile_profile(profile: Profile, params: Params) -> Kernels:
     ------
     UncompilableRule
         If a rule uses a construct the trace cannot follow (the message names it).
+    ConfigError
+        If there are more than :data:`MAX_COMPILED_ROBOTS` robots.
     """
+    n = params.n_robots
+    if n > MAX_COMPILED_ROBOTS:
+        raise ConfigError(
+            f"the compiled engine takes at most {MAX_COMPILED_ROBOTS} robots, got {n}: its "
+            f"kernels are traced per pair of robots, about {57 * n**3:,} instructions to "
+            "compile for this many (hours at least); run fewer robots, or --engine model (slow), "
+            "see docs/scale.md"
+        )
     params = _traced_params(params)
     key = _key(profile, params)
     known = _BY_RULE.get(key)

@@ -348,3 +348,17 @@ def test_the_cell_search_finds_exactly_the_linked_pairs(crowd):
     for i in range(n):
         mine = sorted([b for a, b in want if a == i] + [a for a, b in want if b == i])
         assert nbr[start[i] : start[i + 1]].tolist() == mine
+
+
+def test_too_many_robots_for_the_compiled_engine_is_one_line(capsys):
+    """Past MAX_COMPILED_ROBOTS a first run would compile for hours: refused before any
+    work, in one line that says why and what to do."""
+    from mrtm.cli import main
+    from mrtm.model import ConfigError
+
+    n = kernels.MAX_COMPILED_ROBOTS + 1
+    with pytest.raises(ConfigError, match="at most 20 robots"):
+        simulate_fast(SimConfig(n_robots=n, iterations=1))
+    assert main(["simulate", "--robots", str(n), "--iterations", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--engine model" in err[0], err
