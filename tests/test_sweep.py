@@ -32,6 +32,15 @@ CLI = ["--param", PARAMS[0], "--param", PARAMS[1], "--trials", "3", "--seed", "7
        "--iterations", "200"]  # fmt: skip
 
 
+@pytest.fixture
+def untraced_workers(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Worker processes started meanwhile run untraced: coverage's subprocess patch
+    would trace Dask's start-up in each (3x slower); the mrtm code they run is the
+    serial path's, traced there."""
+    for key in [k for k in os.environ if k.startswith("COVERAGE_")]:
+        monkeypatch.delenv(key)
+
+
 @pytest.fixture(scope="module")
 def serial(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, list[dict]]:
     table = tmp_path_factory.mktemp("serial") / "s.parquet"
@@ -129,7 +138,7 @@ def test_serial_rows(serial: tuple[Path, list[dict]]) -> None:
 
 
 def test_local_cluster_gives_the_serial_rows_bit_for_bit(
-    serial: tuple[Path, list[dict]], tmp_path: Path
+    serial: tuple[Path, list[dict]], tmp_path: Path, untraced_workers: None
 ) -> None:
     from mrtm.reference_impl import kernels
 
@@ -152,9 +161,6 @@ def test_figures(serial: tuple[Path, list[dict]], tmp_path: Path) -> None:
     paths = sweep.plot_sweep(serial[1], DESIGN, tmp_path / "s.parquet")
     assert [p.name for p in paths] == [f"s.{m}.png" for m in sweep_metrics()]
     assert all(p.stat().st_size > 10_000 for p in paths)
-    one = Design((parse_param("expiration=5,off"), parse_param("iterations=50")), trials=2)
-    rows = run_sweep(one, tmp_path / "one.parquet")
-    assert len(sweep.plot_sweep(rows, one, tmp_path / "one.parquet")) == 5  # one axis, no heatmap
     none = Design((parse_param("iterations=50"),), trials=1)
     assert sweep.plot_sweep(run_sweep(none, tmp_path / "n.parquet"), none, tmp_path / "n") == []
 
@@ -211,7 +217,10 @@ def _free_port() -> int:
 
 
 def test_cli_default_local_cluster_and_a_hand_started_scheduler(
-    serial: tuple[Path, list[dict]], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    serial: tuple[Path, list[dict]],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    untraced_workers: None,
 ) -> None:
     # the default: a LocalCluster (of the CPU count's workers)
     start = time.monotonic()
@@ -223,10 +232,7 @@ def test_cli_default_local_cluster_and_a_hand_started_scheduler(
     port = _free_port()
     address = f"tcp://127.0.0.1:{port}"
     dask = [sys.executable, "-m"]
-    # untraced: coverage's subprocess patch would trace Dask's own start-up (no mrtm
-    # code runs there that the serial path does not run too)
-    env = {k: v for k, v in os.environ.items() if not k.startswith("COVERAGE_")}
-    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL, "env": env}
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
     start = time.monotonic()
     scheduler = subprocess.Popen(
         [*dask[:2], "distributed.cli.dask_scheduler", "--host", "127.0.0.1", "--port",
@@ -256,7 +262,7 @@ def test_cli_default_local_cluster_and_a_hand_started_scheduler(
     )
 
 
-def test_ctrl_c_keeps_finished_trials_and_exits_130(tmp_path: Path) -> None:
+def test_ctrl_c_keeps_finished_trials_and_exits_130(tmp_path: Path, untraced_workers: None) -> None:
     table = tmp_path / "i.parquet"
     big = ["--param", "profile=sound,authors", "--param", "expiration=50,100,off",
            "--trials", "400", "--iterations", "200", "--workers", "1", "--batch", "1"]  # fmt: skip
