@@ -262,10 +262,17 @@ def validate(design: Design) -> None:
             f"a random design of {design.sample} cells from a grid of {design.size()}: "
             f"give 1..{design.size()}"
         )
+    from . import kernels  # (numba: after the checks that need none)
+
+    # the compiled engine's own limit, checked here too: met in a worker, it would stop
+    # the sweep after the work of other cells
+    most = getattr(kernels, "MAX_COMPILED_ROBOTS", None)
     for cell in design.cells():
         for trial in {0, design.trials - 1}:
             try:
-                design.config(cell, trial)
+                config = design.config(cell, trial)
+                if most is not None and config.n_robots > most:
+                    kernels.compile_profile(config.protocol, config.params)  # raises
             except ConfigError as exc:
                 raise ConfigError(f"sweep cell {design.describe(cell)}: {exc}") from None
 

@@ -86,7 +86,8 @@ def test_bad_params_are_one_line(text: str, says: str) -> None:
 @pytest.mark.parametrize(
     ("args", "says"),
     [
-        (["--param", "robots=5,500"], "sweep cell n_robots=500: n_robots must be 1..83"),
+        (["--param", "robots=5,500"], "sweep cell n_robots=500: n_robots must be"),
+        (["--param", "robots=5,30"], "sweep cell n_robots=30: the compiled engine takes at most"),
         (["--param", "profile=sound,nope"], "nope"),
         (["--param", "robots=5", "--param", "robots=6"], "--param n_robots is given twice"),
         (["--param", "robots=5", "--random", "3"], "a random design of 3 cells from a grid of 1"),
