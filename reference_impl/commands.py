@@ -401,7 +401,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     world = read_world(args.world)
     check_sizes(world, args.robots, args.treasures, "--robots", "--treasures")
     from .fast import simulate_fast
-    from .sim import METRICS, simulate_model
+    from .sim import RUN_METRICS as METRICS
+    from .sim import simulate_model
 
     label, rule = _rule(args)
     config = SimConfig(

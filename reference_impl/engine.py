@@ -21,6 +21,7 @@ from numba import njit
 
 from mrtm.model import NO_PLACE, TaskType
 from mrtm.model.connectivity import linked as _linked_py
+from mrtm.model.counters import surplus_pickers as _surplus_pickers_py
 
 from . import physics
 
@@ -35,6 +36,12 @@ _IDLE = int(TaskType.IDLE)
 
 #: The authors' counters, in the order of ``metrics``.
 METRICS = ("dist", "goto", "wait", "recharging", "treasure")
+#: What a run reports: the authors' counters, then the double picks
+#: (:func:`mrtm.model.counters.surplus_pickers`, summed over the iterations).
+RUN_METRICS = METRICS + ("double",)
+
+#: The double-pick count, compiled from the model's definition.
+surplus_pickers = njit(cache=True)(_surplus_pickers_py)
 
 
 @njit(cache=True)
@@ -219,6 +226,8 @@ def run(
     nbr = np.empty(2 * pairs.shape[0], np.int64)
     key = np.empty(n, np.int64)
     order = np.empty(n, np.int64)
+    own_task = np.empty(n, np.int64)
+    own_prev = np.empty(n, np.int64)
     step = np.zeros(n)
     tx = np.empty(n)
     ty = np.empty(n)
@@ -226,6 +235,9 @@ def run(
         now = it
         for i in range(n):
             own_log[it, i] = I[i, i, 0]
+            own_task[i] = I[i, i, 0]
+            own_prev[i] = I[i, i, 2]
+        metrics[5] += surplus_pickers(own_task, own_prev)
         if record_every > 0 and it % record_every == 0:
             pose_log[it // record_every] = poses
         metrics[0] += physics.travelled(prev[0], prev[1], poses, step)

@@ -142,7 +142,7 @@ def simulate_fast(
     poses = np.ascontiguousarray(start_poses(config))
     prev = poses[:2].copy()
     links = np.zeros((n, n), np.bool_)
-    metrics = np.zeros(len(engine.METRICS))
+    metrics = np.zeros(len(engine.RUN_METRICS))
     iterations = config.iterations
     own = np.empty((iterations + 1, n), np.int8)
     pose_log = np.zeros((n_log, 3, n))
@@ -184,7 +184,7 @@ def simulate_fast(
         final = _state(ints, dists, energy, carrying, alive, arrived, iterations, links)
     return RunResult(
         config,
-        {name: float(v) for name, v in zip(engine.METRICS, metrics, strict=True)},
+        {name: float(v) for name, v in zip(engine.RUN_METRICS, metrics, strict=True)},
         [float(e) for e in energy],
         own,
         final,

@@ -29,6 +29,7 @@ from mrtm.model import (
     iteration_steps,
     movement_target,
 )
+from mrtm.model.counters import surplus_pickers
 from mrtm.model.receipt import CHARGER_BASE
 
 from . import engine, physics, world
@@ -41,6 +42,7 @@ LinkSchedule = Sequence[Sequence[tuple[int, int]]]
 Observer = Callable[[State, "Action", State], None]
 
 METRICS = engine.METRICS
+RUN_METRICS = engine.RUN_METRICS
 
 
 @dataclass
@@ -144,12 +146,13 @@ def simulate_model(
     prev = poses[:2].copy()
     state = model.init_state()
     own: list[list[int]] = []
-    metrics = np.zeros(len(METRICS))
+    metrics = np.zeros(len(RUN_METRICS))
     step = np.zeros(n)
     pose_log: list[np.ndarray] | None = [] if record else None
     link_log: list[tuple[tuple[int, int], ...]] | None = [] if record else None
     for it in range(config.iterations):
         own.append([int(state.own(i).task) for i in range(n)])
+        metrics[5] += surplus_pickers(own[-1], [state.own(i).prev_location for i in range(n)])
         if pose_log is not None:
             pose_log.append(poses.copy())
         metrics[0] += physics.travelled(prev[0], prev[1], poses, step)
@@ -179,7 +182,7 @@ def simulate_model(
         pose_log.append(poses.copy())
     return RunResult(
         config,
-        {name: float(v) for name, v in zip(METRICS, metrics, strict=True)},
+        {name: float(v) for name, v in zip(RUN_METRICS, metrics, strict=True)},
         [r.energy for r in state.robots],
         np.array(own, dtype=np.int8),
         state,

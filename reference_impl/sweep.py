@@ -308,7 +308,7 @@ def run_trial(t: Trial) -> dict[str, Any]:
     (3, 5, True)
     """
     from .fast import simulate_fast
-    from .sim import METRICS
+    from .sim import RUN_METRICS as METRICS
 
     config = SimConfig(**dict(t.params))
     result = simulate_fast(config)
@@ -709,7 +709,7 @@ def group(
 
 def summary_lines(rows: Sequence[dict[str, Any]], design: Design, limit: int = 40) -> list[str]:
     """One line per cell: its parameters and each metric's mean ± 95% half-width."""
-    from .sim import METRICS
+    from .sim import RUN_METRICS as METRICS
 
     cells = design.cells()
     if len(cells) > limit:
@@ -759,7 +759,7 @@ def plot_sweep(rows: Sequence[dict[str, Any]], design: Design, table: Path) -> l
     from mrtm.tools.figures import text_color
 
     from .experiments import METRIC_LABELS
-    from .sim import METRICS
+    from .sim import RUN_METRICS as METRICS
 
     axes = swept(design)
     if not axes:

@@ -167,9 +167,9 @@ def test_figures(serial: tuple[Path, list[dict]], tmp_path: Path) -> None:
 
 
 def sweep_metrics() -> tuple[str, ...]:
-    from mrtm.reference_impl.sim import METRICS
+    from mrtm.reference_impl.sim import RUN_METRICS
 
-    return METRICS
+    return RUN_METRICS
 
 
 def test_resume_recomputes_nothing_finished(
@@ -248,7 +248,7 @@ def test_cli_default_local_cluster_and_a_hand_started_scheduler(
         assert main(["sweep", *CLI, "--scheduler", address, "--out", table]) == 0
         assert f"on the Dask cluster at {address}" in capsys.readouterr().err
         assert (tmp_path / "c.parquet").read_bytes() == serial[0].read_bytes()
-        assert len(list(tmp_path.glob("c.*.png"))) == 5
+        assert len(list(tmp_path.glob("c.*.png"))) == len(sweep_metrics())
     finally:
         for p in (worker, scheduler):  # ours, by their handles
             p.terminate()
