@@ -40,6 +40,8 @@ METRIC_LABELS = {
     "wait": "Wait-for-recharge time",
     "recharging": "Recharge time",
     "treasure": "Treasures completed",
+    "double": "Double-pick robot-iterations",
+    "dead": "Robots dead at the end",
 }
 
 

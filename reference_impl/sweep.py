@@ -308,7 +308,7 @@ def run_trial(t: Trial) -> dict[str, Any]:
     (3, 5, True)
     """
     from .fast import simulate_fast
-    from .sim import RUN_METRICS as METRICS
+    from .sim import RUN_METRICS
 
     config = SimConfig(**dict(t.params))
     result = simulate_fast(config)
@@ -316,9 +316,18 @@ def run_trial(t: Trial) -> dict[str, Any]:
         "cell": t.cell,
         "trial": t.trial,
         **config.to_dict(),
-        **{m: float(result.metrics[m]) for m in METRICS},
+        **{m: float(result.metrics[m]) for m in RUN_METRICS},
+        "dead": float(sum(not r.alive for r in result.final_state.robots)),
         "mrtm_version": __version__,
     }
+
+
+def sweep_metrics() -> tuple[str, ...]:
+    """The columns of a trial's outcome: the run's metrics, then the robots dead at
+    its end."""
+    from .sim import RUN_METRICS
+
+    return RUN_METRICS + ("dead",)
 
 
 def run_batch(batch: Batch) -> list[dict[str, Any]]:
@@ -709,20 +718,20 @@ def group(
 
 def summary_lines(rows: Sequence[dict[str, Any]], design: Design, limit: int = 40) -> list[str]:
     """One line per cell: its parameters and each metric's mean ± 95% half-width."""
-    from .sim import RUN_METRICS as METRICS
+    columns = sweep_metrics()
 
     cells = design.cells()
     if len(cells) > limit:
         return [f"({len(cells)} cells: see the table and the figures)"]
     names = [a.name for a in swept(design)] or [a.name for a in design.axes]
-    stats = {m: group(rows, design, names, m) for m in METRICS}
+    stats = {m: group(rows, design, names, m) for m in columns}
     out = []
     for c in cells:
         key = tuple(design.params(c)[n] for n in names)
         cols = "  ".join(
             f"{m} {stats[m][key].mean:.4g}"
             + (f" ±{stats[m][key].half:.2g}" if math.isfinite(stats[m][key].half) else "")
-            for m in METRICS
+            for m in columns
             if key in stats[m]
         )
         out.append(f"{design.describe(c):<40} n={design.trials:<4} {cols}")
@@ -759,7 +768,8 @@ def plot_sweep(rows: Sequence[dict[str, Any]], design: Design, table: Path) -> l
     from mrtm.tools.figures import text_color
 
     from .experiments import METRIC_LABELS
-    from .sim import RUN_METRICS as METRICS
+
+    columns = sweep_metrics()
 
     axes = swept(design)
     if not axes:
@@ -769,7 +779,7 @@ def plot_sweep(rows: Sequence[dict[str, Any]], design: Design, table: Path) -> l
     markers = ("o", "s", "^", "D", "v", "P", "X")
     fixed = [a for a in design.axes if len(a.values) == 1]
     written = []
-    for metric in METRICS:
+    for metric in columns:
         heat = len(axes) == 2
         panels = len(axes) + heat
         fig, grid = plt.subplots(1, panels, figsize=(5.2 * panels, 4.2), squeeze=False)

@@ -167,9 +167,9 @@ def test_figures(serial: tuple[Path, list[dict]], tmp_path: Path) -> None:
 
 
 def sweep_metrics() -> tuple[str, ...]:
-    from mrtm.reference_impl.sim import RUN_METRICS
+    from mrtm.reference_impl.sweep import sweep_metrics as columns
 
-    return RUN_METRICS
+    return columns()
 
 
 def test_resume_recomputes_nothing_finished(
