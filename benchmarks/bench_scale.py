@@ -86,7 +86,7 @@ def trace_table(counts: list[int], profile: str) -> None:
     from mrtm.model import Params, get_profile
     from mrtm.reference_impl import kernels
 
-    print(f"\nrule kernels traced per ordered pair ({profile}): instructions to compile")
+    print(f"\nrule kernels ({profile}): instructions of the distinct programs to compile")
     print(f"{'robots':>7} {'merge':>10} {'expire':>8} {'turn':>8} {'trace s':>8}")
     ns, sizes = [], []
     for n in counts:
@@ -94,7 +94,9 @@ def trace_table(counts: list[int], profile: str) -> None:
         t0 = time.perf_counter()
         progs = kernels.traced_programs(get_profile(profile), p)
         dt = time.perf_counter() - t0
-        size = {k: sum(len(prog.instructions) for _, prog in v) for k, v in progs.items()}
+        # the distinct programs: the code numba compiles (a rule that never looks at who
+        # merges has one merge program for every pair)
+        size = {k: sum(len(p.instructions) for p in {p for _, p in v}) for k, v in progs.items()}
         ns.append(n)
         sizes.append(sum(size.values()))
         print(f"{n:>7} {size['merge']:>10,} {size['expire']:>8,} {size['turn']:>8,} {dt:>8.2f}")

@@ -282,14 +282,83 @@ def generate(profile: Profile, params: Params, world: str = "") -> str:
 Cases = list[tuple[tuple[int, ...], Program]]
 
 
+class _Watched(int):
+    """A robot index that notes it was looked at: any operation on it (a comparison,
+    arithmetic, hashing, indexing, conversion, printing) sets ``seen[0]``.
+
+    A rule that never looks at who merges (the authors' and printed merges begin with
+    ``del i, j``) traces to the same program for every pair; tracing it once instead of
+    N(N-1) times turns its trace time from N^4 into N^2 (30 robots: 315 s to under a
+    second)."""
+
+    seen: list[bool]
+
+    def __new__(cls, value: int, seen: list[bool]) -> _Watched:
+        obj = super().__new__(cls, value)
+        obj.seen = seen
+        return obj
+
+
+def _watch(name: str) -> Callable[..., Any]:
+    plain = getattr(int, name)
+
+    def method(self: _Watched, *args: Any) -> Any:
+        self.seen[0] = True
+        return plain(int(self), *args)
+
+    return method
+
+
+# fmt: off
+_WATCHED = (
+    "__eq__", "__ne__", "__lt__", "__le__", "__gt__", "__ge__", "__hash__", "__index__",
+    "__int__", "__float__", "__bool__", "__add__", "__radd__", "__sub__", "__rsub__",
+    "__mul__", "__rmul__", "__floordiv__", "__rfloordiv__", "__mod__", "__rmod__",
+    "__truediv__", "__rtruediv__", "__neg__", "__abs__", "__and__", "__rand__", "__or__",
+    "__ror__", "__xor__", "__rxor__", "__lshift__", "__rshift__", "__pow__", "__repr__",
+    "__str__", "__format__", "__reduce__", "__reduce_ex__", "__round__", "__trunc__",
+    "__ceil__", "__floor__", "__invert__", "__pos__", "__divmod__", "__getnewargs__",
+    "to_bytes", "bit_length", "as_integer_ratio", "conjugate",
+)
+# fmt: on
+for _name in _WATCHED:
+    setattr(_Watched, _name, _watch(_name))
+# int(self) above must not recurse: int.__int__ of the plain value
+_Watched.__int__ = lambda self: (self.seen.__setitem__(0, True), int.__int__(self))[1]  # type: ignore[method-assign]
+
+
+def _holds_watched(prog: Program) -> bool:
+    """Does the program hold an index as data (a constant written without any
+    operation on it)?"""
+    stack: list[Any] = [prog.instructions, prog.stores]
+    while stack:
+        x = stack.pop()
+        if isinstance(x, _Watched):
+            return True
+        if isinstance(x, tuple):
+            stack.extend(x)
+    return False
+
+
+def _merge_cases(profile: Profile, n: int) -> Cases:
+    """``merge`` per ordered pair ``(i, j)``: traced once for all pairs when the rule
+    never looks at ``i`` or ``j`` (:class:`_Watched`), else once per pair."""
+    pairs = [(i, j) for i in range(n) for j in range(n) if i != j]
+    if not pairs:
+        return []
+    seen = [False]
+    first = _merge_body(profile, n, _Watched(pairs[0][0], seen), _Watched(pairs[0][1], seen))
+    if not seen[0] and not _holds_watched(first):
+        return [(pair, first) for pair in pairs]
+    return [(pair, _merge_body(profile, n, *pair)) for pair in pairs]
+
+
 def rule_programs(profile: Profile, n: int) -> dict[str, Cases]:
     """The traced rule steps for ``n`` robots: ``expire`` per holder ``(h,)``, ``merge``
     per ordered pair ``(i, j)``; inputs and targets name the engine's arrays."""
     return {
         "expire": [((h,), _expire_body(profile, n, h)) for h in range(n)],
-        "merge": [
-            ((i, j), _merge_body(profile, n, i, j)) for i in range(n) for j in range(n) if i != j
-        ],  # fmt: skip
+        "merge": _merge_cases(profile, n),
     }
 
 
@@ -389,6 +458,7 @@ def _writable_dir() -> Path:
 
 
 _BY_RULE: dict[tuple[Any, ...], Kernels] = {}
+_CHECKED: set[tuple[Any, ...]] = set()
 _WORLDS: dict[Params, types.ModuleType] = {}
 
 
@@ -466,12 +536,57 @@ def _load(src: str) -> types.ModuleType:
     return module
 
 
-#: The most robots the kernels are compiled for.  They are traced per ordered pair
-#: of robots, each trace as long as the schedule, so the code to compile grows as
-#: N^3 (benchmarks/bench_scale.py: 52k instructions at 10 robots, 455k at 20; a
-#: first compile of 15 robots takes minutes): beyond this a first run would compile
-#: for hours.  docs/scale.md says what lifts it.
-MAX_COMPILED_ROBOTS = 20
+#: The most instructions of distinct traced programs the engine compiles.  A
+#: first compile takes about a millisecond per instruction here (sound with 15
+#: robots, 200,000 instructions: 276 s under load), so this is minutes.  A rule traced
+#: per pair of robots (sound) grows as N^3 and reaches it at about 21 robots; one that
+#: never looks at who merges (authors, printed, lww) as N^2, at about 84.
+#: docs/scale.md says what would lift it.
+MAX_KERNEL_INSTRUCTIONS = 600_000
+
+
+def kernel_size(profile: Profile, params: Params) -> int:
+    """About how many instructions the distinct programs of ``profile``'s kernels for
+    ``params`` have, from one trace of each step (the first robot, the first pair).
+
+    Raises
+    ------
+    UncompilableRule
+        If a rule uses a construct the trace cannot follow.
+    """
+    n = params.n_robots
+    params = _traced_params(params)
+    if n < 2:
+        return len(_turn_body(params, n, 0).instructions)
+    seen = [False]
+    merge = _merge_body(profile, n, _Watched(0, seen), _Watched(1, seen))
+    per_pair = seen[0] or _holds_watched(merge)
+    size = len(merge.instructions) * (n * (n - 1) if per_pair else 1)
+    size += n * len(_expire_body(profile, n, 0).instructions)
+    size += n * len(_turn_body(params, n, 0).instructions)
+    return size + n * len(_heartbeat_body(n, 0).instructions)
+
+
+def check_size(profile: Profile, params: Params) -> None:
+    """Refuse, before any work, kernels too large to compile in minutes.
+
+    Raises
+    ------
+    ConfigError
+        If the kernels have more than :data:`MAX_KERNEL_INSTRUCTIONS` instructions.
+    """
+    n = params.n_robots
+    # every step reads the whole schedule: each robot's turn alone is 30 N or more, so
+    # a swarm is refused without a trace (which would itself take minutes)
+    size = 30 * n * n if 30 * n * n > MAX_KERNEL_INSTRUCTIONS else kernel_size(profile, params)
+    if size > MAX_KERNEL_INSTRUCTIONS:
+        raise ConfigError(
+            f"{n} robots are too many for the compiled engine: its kernels would be "
+            f"{'over' if 30 * n * n == size else 'about'} {size:,} instructions, and it "
+            f"compiles at most {MAX_KERNEL_INSTRUCTIONS:,} (about 20 robots for a rule "
+            "traced per pair of robots, 80 for one that never looks at who merges); run "
+            "fewer robots, or --engine model (slow), see docs/scale.md"
+        )
 
 
 def compile_profile(profile: Profile, params: Params) -> Kernels:
@@ -482,22 +597,17 @@ def compile_profile(profile: Profile, params: Params) -> Kernels:
     UncompilableRule
         If a rule uses a construct the trace cannot follow (the message names it).
     ConfigError
-        If there are more than :data:`MAX_COMPILED_ROBOTS` robots.
+        If the kernels are too large to compile (:func:`check_size`).
     """
-    n = params.n_robots
-    if n > MAX_COMPILED_ROBOTS:
-        raise ConfigError(
-            f"the compiled engine takes at most {MAX_COMPILED_ROBOTS} robots, got {n}: its "
-            f"kernels are traced per pair of robots, about {57 * n**3:,} instructions to "
-            "compile for this many (hours at least); run fewer robots, or --engine model (slow), "
-            "see docs/scale.md"
-        )
-    params = _traced_params(params)
+    raw, params = params, _traced_params(params)
     key = _key(profile, params)
     known = _BY_RULE.get(key)
     if known is not None:
         return known
     with _LOCK:
+        if key not in _CHECKED:
+            check_size(profile, raw)
+            _CHECKED.add(key)
         world = _WORLDS.get(params)
         if world is None:
             world = _WORLDS[params] = _load(generate_world(params))

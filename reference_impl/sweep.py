@@ -266,13 +266,15 @@ def validate(design: Design) -> None:
 
     # the compiled engine's own limit, checked here too: met in a worker, it would stop
     # the sweep after the work of other cells
-    most = getattr(kernels, "MAX_COMPILED_ROBOTS", None)
+    sized: set[tuple[str, Any]] = set()
     for cell in design.cells():
         for trial in {0, design.trials - 1}:
             try:
                 config = design.config(cell, trial)
-                if most is not None and config.n_robots > most:
-                    kernels.compile_profile(config.protocol, config.params)  # raises
+                key = (config.profile, config.params)
+                if key not in sized:
+                    sized.add(key)
+                    kernels.check_size(config.protocol, config.params)
             except ConfigError as exc:
                 raise ConfigError(f"sweep cell {design.describe(cell)}: {exc}") from None
 

@@ -351,14 +351,42 @@ def test_the_cell_search_finds_exactly_the_linked_pairs(crowd):
 
 
 def test_too_many_robots_for_the_compiled_engine_is_one_line(capsys):
-    """Past MAX_COMPILED_ROBOTS a first run would compile for hours: refused before any
-    work, in one line that says why and what to do."""
+    """Kernels past MAX_KERNEL_INSTRUCTIONS would compile for hours: refused before
+    any work, in one line that says why and what to do.  sound is traced per pair
+    (N^3) and stops near 21 robots; authors never looks at who merges (N^2)."""
     from mrtm.cli import main
-    from mrtm.model import ConfigError
+    from mrtm.model import ConfigError, Params
 
-    n = kernels.MAX_COMPILED_ROBOTS + 1
-    with pytest.raises(ConfigError, match="at most 20 robots"):
-        simulate_fast(SimConfig(n_robots=n, iterations=1))
-    assert main(["simulate", "--robots", str(n), "--iterations", "1"]) == 2
+    def size(profile: str, n: int) -> int:
+        return kernels.kernel_size(PROFILES[profile], Params(n_robots=n))
+
+    assert size("sound", 22) > kernels.MAX_KERNEL_INSTRUCTIONS > size("sound", 20)
+    assert size("authors", 60) < kernels.MAX_KERNEL_INSTRUCTIONS
+    with pytest.raises(ConfigError, match="too many for the compiled engine"):
+        simulate_fast(SimConfig(profile="sound", n_robots=22, iterations=1))
+    assert main(["simulate", "--profile", "sound", "--robots", "22", "--iterations", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--engine model" in err[0], err
+    # a swarm is refused at once, without a trace
+    with pytest.raises(ConfigError, match="over"):
+        kernels.check_size(PROFILES["authors"], Params(n_robots=1000))
+
+
+def test_a_rule_blind_to_who_merges_is_traced_once_for_all_pairs():
+    """authors, printed and lww never look at i and j: one trace serves every pair,
+    and it is the very program each pair's own trace gives.  sound looks (own receipts
+    kept), and so does a rule that only writes j into a receipt, looking at nothing."""
+    from mrtm.model import MergeRule, Receipt, Schedule
+
+    for name in ("authors", "printed", "lww", "sound"):
+        cases = kernels._merge_cases(PROFILES[name], 4)
+        assert cases == [(p, kernels._merge_body(PROFILES[name], 4, *p)) for p, _ in cases]
+        assert (len({prog for _, prog in cases}) == 1) == (name != "sound"), name
+
+    def stamps_partner(ops, a, b, i, j, now):  # type: ignore[no-untyped-def]
+        r = a[0]
+        mark = Receipt(r.task, j, r.robot_id, r.prev_location, r.timestamp, r.priority, r.distance)
+        return Schedule((mark,) + tuple(a)[1:]), b
+
+    sneaky = Profile("sneaky", EXPIRY_RULES["sound"], MergeRule("sneaky", stamps_partner, ""), "")
+    assert len({prog for _, prog in kernels._merge_cases(sneaky, 3)}) > 1

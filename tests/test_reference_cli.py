@@ -80,6 +80,7 @@ def test_simulate_prints_metrics_json_and_renders(tmp_path):
         "wait",
         "recharging",
         "treasure",
+        "double",
     }
     assert (tmp_path / "run.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -87,7 +87,10 @@ def test_bad_params_are_one_line(text: str, says: str) -> None:
     ("args", "says"),
     [
         (["--param", "robots=5,500"], "sweep cell n_robots=500: n_robots must be"),
-        (["--param", "robots=5,30"], "sweep cell n_robots=30: the compiled engine takes at most"),
+        (
+            ["--param", "profile=sound", "--param", "robots=5,30"],
+            "sweep cell profile=sound n_robots=30: 30 robots are too many for the compiled",
+        ),
         (["--param", "profile=sound,nope"], "nope"),
         (["--param", "robots=5", "--param", "robots=6"], "--param n_robots is given twice"),
         (["--param", "robots=5", "--random", "3"], "a random design of 3 cells from a grid of 1"),
@@ -275,11 +278,14 @@ def test_ctrl_c_keeps_finished_trials_and_exits_130(tmp_path: Path, untraced_wor
         start_new_session=True,  # its own group, as a terminal's Ctrl-C reaches
     )
     log = Store(table).log
-    deadline = time.monotonic() + 60
+    # Ctrl-C once trials are coming in (a worker's first kernels may compile for a
+    # while on a cold cache, and one pressed while workers start can be lost)
+    deadline = time.monotonic() + 300
     while time.monotonic() < deadline and run.poll() is None:
         if log.exists() and len(log.read_text().splitlines()) >= 10:
             break
         time.sleep(0.05)
+    assert log.exists() and len(log.read_text().splitlines()) >= 10, run.poll()
     os.killpg(run.pid, signal.SIGINT)
     out, err = run.communicate(timeout=60)
     assert run.returncode == 130, err
