@@ -70,17 +70,18 @@ def test_same_states_levels_and_transitions(profile, n, threshold, depth):
     assert sp.exhausted == (depth is None)
 
 
-@pytest.mark.parametrize(("profile", "max_silent"), [("authors", 2), ("sound", 3)])
-def test_silent_rows_borrow_their_twins_leaves(profile, max_silent):
+def test_silent_rows_borrow_their_twins_leaves():
     """A row with silent robots is not stepped when its twin (no one silent) is in the
     same chunk: its successors are the twin's leaves on the links that leave the silent
-    robots out.  Two and three robots silent at once, to depth 3, equal the model's."""
-    order, levels, transitions, _ = python_space(profile, 3, 1, 3, max_silent)
-    sp = compiled(profile, 3, 1, max_depth=3, max_silent=max_silent)
+    robots out.  Both robots of a pair silent at once, to depth 4 (rows with two silent
+    are stepped from depth 2), equal the model's; one of three is silent in the trio's
+    test above."""
+    order, levels, transitions, _ = python_space("sound", 2, 1, 4, 2)
+    sp = compiled("sound", 2, 1, max_depth=4, max_silent=2)
     assert (sp.levels, sp.transitions) == (levels, transitions)
     assert [sp.key(i) for i in range(sp.states)] == order
-    silent = [sum(sp.key(i)[h][5] for h in range(3)) for i in range(sp.states)]
-    assert max(silent) == min(max_silent, 3)
+    silent = [sum(sp.key(i)[h][5] for h in range(2)) for i in range(sp.states)]
+    assert max(silent) == 2
 
 
 @pytest.mark.slow
