@@ -326,7 +326,8 @@ def test_ctrl_c_stops_the_server_cleanly() -> None:
     status, view = _get(url.group(0) + "api/view")
     assert status == 200 and view["violated_at"] == 8
     p.send_signal(signal.SIGINT)
-    _, err = p.communicate(timeout=30)
+    # (a server under coverage, on a machine busy compiling, takes long to save and exit)
+    _, err = p.communicate(timeout=120)
     assert p.returncode == 130
     assert err.strip().splitlines()[-1] == "mrtm explore: interrupted (what finished is kept)"
 

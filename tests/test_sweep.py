@@ -282,14 +282,14 @@ def test_ctrl_c_keeps_finished_trials_and_exits_130(tmp_path: Path, untraced_wor
     # while on a cold cache, and one pressed while workers start can be lost)
     deadline = time.monotonic() + 300
     while time.monotonic() < deadline and run.poll() is None:
-        if log.exists() and len(log.read_text().splitlines()) >= 10:
+        if log.exists() and len(log.read_text().splitlines()) >= 40:
             break
         time.sleep(0.05)
-    assert log.exists() and len(log.read_text().splitlines()) >= 10, run.poll()
+    assert log.exists() and len(log.read_text().splitlines()) >= 40, run.poll()
     os.killpg(run.pid, signal.SIGINT)
     out, err = run.communicate(timeout=60)
     assert run.returncode == 130, err
     assert err.endswith("mrtm sweep: interrupted (what finished is kept)\n")
     assert "Traceback" not in err  # the workers stay quiet: Ctrl-C is the client's
     kept = len(log.read_text().splitlines())
-    assert 10 <= kept < 2400 and not table.exists()
+    assert 40 <= kept < 2400 and not table.exists()
