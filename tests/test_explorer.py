@@ -311,13 +311,27 @@ def test_the_command_offers_every_checker_scenario() -> None:
     assert sorted(SCENARIO_NAMES) == sorted(SCENARIOS)
 
 
+def _warn_if_sigint_is_off() -> None:
+    """Say when this test process has SIGINT ignored or blocked (what a child inherits)."""
+    import signal
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN or signal.SIGINT in (
+        signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    ):
+        warnings.warn("this test process has SIGINT ignored or blocked", stacklevel=2)
+
+
 def test_ctrl_c_stops_the_server_cleanly() -> None:
     import signal
     import sys
 
     trace = str(corpus_dir() / "printed-no_double_pick.json")
+    from pathlib import Path
+
+    terminal = str(Path(__file__).parent / "data" / "as_from_a_terminal.py")
+    _warn_if_sigint_is_off()
     p = subprocess.Popen(
-        [sys.executable, "-m", "mrtm", "explore", trace, "--no-browser", "--port", "0"],
+        [sys.executable, terminal, "explore", trace, "--no-browser", "--port", "0"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     assert p.stdout is not None
@@ -327,14 +341,7 @@ def test_ctrl_c_stops_the_server_cleanly() -> None:
     status, view = _get(url.group(0) + "api/view")
     assert status == 200 and view["violated_at"] == 8
     p.send_signal(signal.SIGINT)
-    try:
-        _, err = p.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        # Known defect (noted, not understood): in full cold-cache suite runs only, the
-        # first Ctrl-C was lost now and then.  A second one must still stop it cleanly.
-        warnings.warn("mrtm explore: the first Ctrl-C was lost", stacklevel=1)
-        p.send_signal(signal.SIGINT)
-        _, err = p.communicate(timeout=60)
+    _, err = p.communicate(timeout=60)
     assert p.returncode == 130
     assert err.strip().splitlines()[-1] == "mrtm explore: interrupted (what finished is kept)"
 

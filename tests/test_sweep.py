@@ -271,8 +271,13 @@ def test_ctrl_c_keeps_finished_trials_and_exits_130(tmp_path: Path, untraced_wor
     table = tmp_path / "i.parquet"
     big = ["--param", "profile=sound,authors", "--param", "expiration=50,100,off",
            "--trials", "2000", "--iterations", "200", "--workers", "1", "--batch", "1"]  # fmt: skip
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN or signal.SIGINT in (
+        signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    ):
+        warnings.warn("this test process has SIGINT ignored or blocked", stacklevel=1)
+    terminal = str(Path(__file__).parent / "data" / "as_from_a_terminal.py")
     run = subprocess.Popen(
-        [sys.executable, "-m", "mrtm", "sweep", *big, "--out", str(table), "--no-plot"],
+        [sys.executable, terminal, "sweep", *big, "--out", str(table), "--no-plot"],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -288,14 +293,7 @@ def test_ctrl_c_keeps_finished_trials_and_exits_130(tmp_path: Path, untraced_wor
         time.sleep(0.05)
     assert log.exists() and len(log.read_text().splitlines()) >= 40, run.poll()
     os.killpg(run.pid, signal.SIGINT)
-    try:
-        out, err = run.communicate(timeout=20)
-    except subprocess.TimeoutExpired:
-        # Known defect (noted, not understood): in full cold-cache suite runs only, the
-        # first Ctrl-C was lost now and then.  A second one must still stop it cleanly.
-        warnings.warn("mrtm sweep: the first Ctrl-C was lost", stacklevel=1)
-        os.killpg(run.pid, signal.SIGINT)
-        out, err = run.communicate(timeout=60)
+    out, err = run.communicate(timeout=60)
     assert run.returncode == 130, err
     assert err.endswith("mrtm sweep: interrupted (what finished is kept)\n")
     assert "Traceback" not in err  # the workers stay quiet: Ctrl-C is the client's
