@@ -312,7 +312,7 @@ def _watch(name: str) -> Callable[..., Any]:
 # fmt: off
 _WATCHED = (
     "__eq__", "__ne__", "__lt__", "__le__", "__gt__", "__ge__", "__hash__", "__index__",
-    "__int__", "__float__", "__bool__", "__add__", "__radd__", "__sub__", "__rsub__",
+    "__float__", "__bool__", "__add__", "__radd__", "__sub__", "__rsub__",
     "__mul__", "__rmul__", "__floordiv__", "__rfloordiv__", "__mod__", "__rmod__",
     "__truediv__", "__rtruediv__", "__neg__", "__abs__", "__and__", "__rand__", "__or__",
     "__ror__", "__xor__", "__rxor__", "__lshift__", "__rshift__", "__pow__", "__repr__",
@@ -323,8 +323,15 @@ _WATCHED = (
 # fmt: on
 for _name in _WATCHED:
     setattr(_Watched, _name, _watch(_name))
-# int(self) above must not recurse: int.__int__ of the plain value
-_Watched.__int__ = lambda self: (self.seen.__setitem__(0, True), int.__int__(self))[1]  # type: ignore[method-assign]
+
+
+def _watched_int(self: _Watched) -> int:
+    # not through _watch: its int(self) would call this again
+    self.seen[0] = True
+    return int.__int__(self)
+
+
+_Watched.__int__ = _watched_int  # type: ignore[method-assign]
 
 
 def _holds_watched(prog: Program) -> bool:
