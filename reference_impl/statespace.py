@@ -63,22 +63,34 @@ _T0, _T1, _T2 = (int(t) for t in TRAVEL_TASKS)
 _NO_TIME = NO_TIME
 
 
+def _splitmix(seed: int, count: int) -> np.ndarray:
+    out, x = [], seed
+    for _ in range(count):
+        x = (x + 0x9E3779B97F4A7C15) & (2**64 - 1)
+        z = ((x ^ (x >> 30)) * 0xBF58476D1CE4E5B9) & (2**64 - 1)
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & (2**64 - 1)
+        out.append(z ^ (z >> 31))
+    return np.array(out, np.uint64)
+
+
+#: Per word of a row: a key xored in, then an odd multiplier (the widest row,
+#: 4 robots, has 29 words).
+_HASH_KEYS = _splitmix(1, 32)
+_HASH_MULS = _splitmix(2, 32) | np.uint64(1)
+
+
 @njit(cache=True)
 def _hash(words, r):  # type: ignore[no-untyped-def]
-    """The 64-bit hash of row ``r`` of ``words`` (int64 words of rows)."""
-    # two interleaved lanes: half the chain of dependent multiplications
-    h0 = np.uint64(0x9E3779B97F4A7C15)
-    h1 = np.uint64(0xD1B54A32D192ED03)
-    w = words.shape[1]
-    for c in range(0, w - 1, 2):
-        h0 = (h0 ^ np.uint64(words[r, c])) * np.uint64(0xBF58476D1CE4E5B9)
-        h1 = (h1 ^ np.uint64(words[r, c + 1])) * np.uint64(0x94D049BB133111EB)
-        h0 ^= h0 >> np.uint64(31)
-        h1 ^= h1 >> np.uint64(29)
-    if w % 2 == 1:
-        h0 = (h0 ^ np.uint64(words[r, w - 1])) * np.uint64(0xBF58476D1CE4E5B9)
-    h = h0 ^ (h1 * np.uint64(0x9E3779B97F4A7C15))
-    # splitmix64's finalizer: the slot is taken from the low bits, the tag from the high
+    """The 64-bit hash of row ``r`` of ``words`` (int64 words of rows).
+
+    A sum of independent products, one per word, not a chain of dependent ones: the
+    multiplications overlap (3.4x faster on a row of 18 words).  Rows that differ
+    in one word never collide (an odd multiplier is a bijection); the sum is
+    then mixed, since the slot is taken from the low bits and the tag from the high."""
+    h = np.uint64(0)
+    for c in range(words.shape[1]):
+        h += (np.uint64(words[r, c]) ^ _HASH_KEYS[c]) * _HASH_MULS[c]
+    # splitmix64's finalizer
     h ^= h >> np.uint64(30)
     h *= np.uint64(0xBF58476D1CE4E5B9)
     h ^= h >> np.uint64(27)
@@ -151,18 +163,27 @@ def _rehash(new, words, count):  # type: ignore[no-untyped-def]
 
 
 @njit(cache=True, inline="always")
-def _code(fvals, nf, x):  # type: ignore[no-untyped-def]
+def _code(fvals, nf, x, memo, at):  # type: ignore[no-untyped-def]
     """The code of float ``x`` (``-0.0`` is ``0.0``, as in the Python key); a new value
-    is appended.  Returns ``(code, count of values)``; code ``-1``: the table is full."""
+    is appended.  Returns ``(code, count of values)``; code ``-1``: the table is full.
+
+    ``memo[at]`` is tried first: the code last found at this place of a row, mostly
+    the same value.  The values are distinct, so it is the code the search would
+    find."""
     x = x + 0.0
+    c = memo[at]
+    if c < nf and fvals[c] == x:
+        return c, nf
     c = 0
     while c < nf:
         if fvals[c] == x:
+            memo[at] = c
             return c, nf
         c += 1
     if nf == fvals.shape[0]:
         return -1, nf
     fvals[nf] = x
+    memo[at] = nf
     return nf, nf + 1
 
 
@@ -197,9 +218,10 @@ def _decode(rows, r, n, cap, fvals, fI, fD, E, C, A, R, S):  # type: ignore[no-u
 
 
 @njit(cache=True, inline="always")
-def _encode(n, cap, clock, fI, fD, E, C, A, R, S, fvals, nf, olds, out, o):  # type: ignore[no-untyped-def]
+def _encode(n, cap, clock, fI, fD, E, C, A, R, S, fvals, nf, olds, memo, out, o):  # type: ignore[no-untyped-def]
     """Write the abstract row of the arrays into ``out[o]``; returns the float count
-    (``-1``: the float table overflowed).
+    (``-1``: the float table overflowed).  ``memo``: :func:`_code`'s hints, one per
+    float of a row.
 
     Arrays, never views of them: a view made per leaf costs more (its reference
     count) than the encoding."""
@@ -241,12 +263,12 @@ def _encode(n, cap, clock, fI, fD, E, C, A, R, S, fvals, nf, olds, out, o):  # t
                     j += 1
                 a = cap + 1 + j
             out[o, pos + 3] = a
-        c, nf = _code(fvals, nf, fD[q])
+        c, nf = _code(fvals, nf, fD[q], memo, q)
         full = full or c < 0
         out[o, pos + 5] = c
     pos = 6 * nn
     for i in range(n):
-        c, nf = _code(fvals, nf, E[i])
+        c, nf = _code(fvals, nf, E[i], memo, nn + i)
         full = full or c < 0
         out[o, pos] = c
         out[o, pos + 1] = C[i]
@@ -346,6 +368,7 @@ def successors(  # type: ignore[no-untyped-def]
     is_trav = np.zeros(n, np.bool_)
     pos_of = np.zeros(n, np.int64)
     olds = np.empty(n * n + 1, np.int64)
+    memo = np.zeros(n * n + n, np.int64)
     for r in range(lo, hi):
         out = r - lo
         if twin[out] >= 0:
@@ -427,7 +450,9 @@ def successors(  # type: ignore[no-untyped-def]
             li = link_index[lm]
             si = subset_index[m, pm]
             o = (out * n_links + li) * n_sub + si
-            nf = _encode(n, cap, now + 1, fI, fD, E, C, A, R, S0, fvals, nf, olds, out_rows, o)
+            nf = _encode(
+                n, cap, now + 1, fI, fD, E, C, A, R, S0, fvals, nf, olds, memo, out_rows, o
+            )
             if nf < 0:
                 return -1
             leaf_ok[out, li, si] = True
@@ -472,8 +497,8 @@ def _twins(n, lo, hi, states, table, twin):  # type: ignore[no-untyped-def]
 @njit(cache=True)
 def _insert(  # type: ignore[no-untyped-def]
     n, base, lo, hi, max_silent, pair_a, pair_b, link_masks, leaves, leaf_ok, leaf_arr,
-    twin, states, count, parent, via, table, src, env, dst, n_edges, record_edges,
-    transitions, max_states, room,
+    twin, leaf_state, states, silenced, count, parent, via, table, src, env, dst, n_edges,
+    record_edges, transitions, max_states, room,
 ):  # fmt: skip
     """Take the successors of rows ``lo .. hi-1`` (their leaves from row ``base`` on)
     in the Python explorer's order (silence, link set, arrivals), stamping each
@@ -483,6 +508,12 @@ def _insert(  # type: ignore[no-untyped-def]
     stopped (:data:`_DONE`, :data:`_CAPPED`, :data:`_FULL`: grow the arrays and go
     on from that row).
 
+    Most successors are a leaf with one robot falling silent: that is the leaf's own
+    state (found in the table just before, ``leaf_state``) with a flag set, so
+    ``silenced[state, k]``, the index of that state with robot ``k`` silent once it
+    is known (-1 before), saves its hash and lookup.  The memo is only ever set to
+    the true index, so it changes no result.
+
     No array is grown (so none reassigned) in here: numba counts the references of
     an array variable assigned in a loop at every pass."""
     n_pairs = pair_a.shape[0]
@@ -491,10 +522,16 @@ def _insert(  # type: ignore[no-untyped-def]
     wp = states.shape[1]
     ww = wp // 4
     s_off = 6 * n * n + 4  # a robot's silent flag: s_off + 5 i
-    succ = np.zeros((room, wp), np.int16)  # one row's successors, silence stamped
+    succ = np.zeros((room, wp), np.int16)  # successors built here, silence stamped
     sw = succ.view(np.int64)
+    flat_leaves = leaves.reshape(leaves.shape[0] * n_links * n_sub, wp)
+    lw = flat_leaves.view(np.int64)
+    flat_state = leaf_state.reshape(-1)
     hashes = np.empty(room, np.uint64)
     codes = np.empty(room, np.int64)
+    kinds = np.empty(room, np.int64)  # _LEAF, _MEMO or _BUILT
+    refs = np.empty(room, np.int64)  # the leaf (flat index) a successor comes from
+    quiets = np.empty(room, np.int64)
     words = states.view(np.int64)
     flat = words.reshape(-1)
     mask = np.uint64(table.shape[0] - 1)
@@ -506,12 +543,17 @@ def _insert(  # type: ignore[no-untyped-def]
                 or (record_edges and n_edges + room > src.shape[0])):  # fmt: skip
             return count, n_edges, transitions, head, _FULL
         out = head - base
-        if twin[out] >= 0:
+        borrowed = twin[out] >= 0
+        if borrowed:
             out = twin[out]
+        # the twin's leaves have their states in leaf_state once the twin is inserted
+        known = (not borrowed) or base + out < head
         n_sil = 0
+        row_quiet = 0
         for k in range(n):
             if states[head, s_off + 5 * k] != 0:
                 n_sil += 1
+                row_quiet |= 1 << k
         sil_opts[0] = -1
         n_opts = 1
         if n_sil < max_silent:
@@ -521,10 +563,10 @@ def _insert(  # type: ignore[no-untyped-def]
                     n_opts += 1
         nt = 0
         for o in range(n_opts):
-            quiet = 0
-            for k in range(n):
-                if states[head, s_off + 5 * k] != 0 or sil_opts[o] == k:
-                    quiet |= 1 << k
+            quiet = row_quiet
+            if sil_opts[o] >= 0:
+                quiet |= 1 << sil_opts[o]
+            single = quiet != 0 and (quiet & (quiet - 1)) == 0
             for li in range(n_links):
                 if not leaf_ok[out, li, 0]:  # a link set touching a silent robot
                     continue
@@ -539,19 +581,33 @@ def _insert(  # type: ignore[no-untyped-def]
                 for si in range(n_sub):
                     if not leaf_ok[out, li, si]:
                         break
-                    for c in range(wp):
-                        succ[nt, c] = leaves[out, li, si, c]
-                    for k in range(n):  # a twin's leaves lack the row's own silence
-                        if (quiet >> k) & 1:
-                            succ[nt, s_off + 5 * k] = 1
+                    f = (out * n_links + li) * n_sub + si
                     codes[nt] = (sil_opts[o] + 1) + (n + 1) * (li + n_links * leaf_arr[out, li, si])
-                    h = _hash(sw, nt)
-                    hashes[nt] = h
-                    _prefetch(table, h & mask)
+                    refs[nt] = f
+                    quiets[nt] = quiet
+                    if quiet == 0:  # the leaf itself: looked up where it lies
+                        kinds[nt] = _LEAF
+                        h = _hash(lw, f)
+                        hashes[nt] = h
+                        _prefetch(table, h & mask)
+                    elif single and known and (row_quiet == 0 or borrowed):
+                        kinds[nt] = _MEMO  # an unsilenced leaf, one robot silent
+                    else:
+                        kinds[nt] = _BUILT
+                        for c in range(wp):
+                            succ[nt, c] = flat_leaves[f, c]
+                        for k in range(n):  # a twin's leaves lack the row's own silence
+                            if (quiet >> k) & 1:
+                                succ[nt, s_off + 5 * k] = 1
+                        h = _hash(sw, nt)
+                        hashes[nt] = h
+                        _prefetch(table, h & mask)
                     nt += 1
         # The slots, then the rows they point to, are fetched for all of the row's
         # successors before the first is looked up: their memory latencies overlap.
         for t in range(nt):
+            if kinds[t] == _MEMO:
+                continue
             e = table[hashes[t] & mask]
             if e != 0 and (e >> np.uint64(32)) == (hashes[t] >> np.uint64(32)):
                 at = (np.int64(e & _LOW) - 1) * ww
@@ -559,23 +615,62 @@ def _insert(  # type: ignore[no-untyped-def]
                 _prefetch(flat, at + ww - 1)
         transitions += nt
         for t in range(nt):
+            kind = kinds[t]
+            f = refs[t]
+            memo_of = -1
+            k = 0
+            if kind == _MEMO:
+                memo_of = flat_state[f]
+                q = quiets[t]
+                while (q >> k) & 1 == 0:
+                    k += 1
+                idx = np.int64(silenced[memo_of, k])
+                if idx >= 0:
+                    if record_edges:
+                        src[n_edges] = head
+                        env[n_edges] = codes[t]
+                        dst[n_edges] = idx
+                        n_edges += 1
+                    continue
+                for c in range(wp):  # first sight of this pair: built and looked up
+                    succ[t, c] = flat_leaves[f, c]
+                succ[t, s_off + 5 * k] = 1
+                hashes[t] = _hash(sw, t)
             h = hashes[t]
-            slot = _lookup(table, words, h, sw, t)
+            if kind == _LEAF:  # (two calls: an array variable assigned is counted)
+                slot = _lookup(table, words, h, lw, f)
+            else:
+                slot = _lookup(table, words, h, sw, t)
             idx = np.int64(table[slot] & _LOW) - 1
             if idx < 0:
-                for c in range(wp):
-                    states[count, c] = succ[t, c]
+                if kind == _LEAF:
+                    for c in range(ww):
+                        words[count, c] = lw[f, c]
+                else:
+                    for c in range(ww):
+                        words[count, c] = sw[t, c]
+                for c in range(n):
+                    silenced[count, c] = -1
                 parent[count] = head
                 via[count] = codes[t]
                 idx = count
                 count += 1
                 table[slot] = (h & ~_LOW) | np.uint64(count)
+            if kind == _LEAF:
+                flat_state[f] = idx
+            elif memo_of >= 0:
+                silenced[memo_of, k] = idx
             if record_edges:
                 src[n_edges] = head
                 env[n_edges] = codes[t]
                 dst[n_edges] = idx
                 n_edges += 1
     return count, n_edges, transitions, hi, _DONE
+
+
+#: How :func:`_insert` finds a successor: the leaf as it lies, the memo of the leaf's
+#: state with one robot silent, or a row built (copied and stamped) and looked up.
+_LEAF, _MEMO, _BUILT = 0, 1, 2
 
 
 #: Why :func:`_insert` stopped.
@@ -728,7 +823,7 @@ def _initial_row(params: Params, cap: int, fvals: np.ndarray) -> tuple[np.ndarra
     row = np.empty((1, 6 * n * n + 5 * n), np.int16)
     nf = _encode(
         n, cap, 0, I.reshape(-1), D.reshape(-1), E, flags[0], flags[1], flags[2], flags[3],
-        fvals, 0, np.empty(n * n + 1, np.int64), row, 0,
+        fvals, 0, np.empty(n * n + 1, np.int64), np.zeros(n * n + n, np.int64), row, 0,
     )  # fmt: skip
     return row[0], nf
 
@@ -795,10 +890,12 @@ def explore_space(
     leaf_ok = np.zeros((chunk, n_links, n_sub), np.bool_)
     leaf_arr = np.zeros((chunk, n_links, n_sub), np.int64)
     twin = np.full(chunk, -1, np.int64)
+    leaf_state = np.zeros((chunk, n_links, n_sub), np.int64)
     states = np.zeros((1024, wp), np.int16)
     states[0, :w] = init
     table = _seed(states)
     parent = np.full(1024, -1, np.int32)
+    silenced = np.full((1024, n), -1, np.int32)
     via = np.full(1024, -1, np.int64)
     e0 = 1024 if edges else 1
     src, env, dst = np.empty(e0, np.int32), np.empty(e0, np.int64), np.empty(e0, np.int32)
@@ -810,9 +907,9 @@ def explore_space(
     succ(states, 0, 0, n, cap, threshold, pa, pb, index, sub_index, dist, fvals, nf, leaves,
          leaf_ok, leaf_arr, twin)  # fmt: skip
     _twins(n, 0, 0, states, table, twin)
-    _insert(n, 0, 0, 0, max_silent, pa, pb, masks, leaves, leaf_ok, leaf_arr, twin, states, count,
-            parent, via, table, src, env, dst, n_edges, edges, transitions, max_states,
-            room)  # fmt: skip
+    _insert(n, 0, 0, 0, max_silent, pa, pb, masks, leaves, leaf_ok, leaf_arr, twin, leaf_state,
+            states, silenced, count, parent, via, table, src, env, dst, n_edges, edges,
+            transitions, max_states, room)  # fmt: skip
     _rehash(np.zeros(1, np.uint64), states.view(np.int64), 0)
     t0 = time.perf_counter()
     try:
@@ -835,13 +932,14 @@ def explore_space(
                 while True:
                     count, n_edges, transitions, done, why = _insert(
                         n, head, done, hi, max_silent, pa, pb, masks, leaves, leaf_ok,
-                        leaf_arr, twin, states, count, parent, via, table, src, env, dst, n_edges,
-                        edges, transitions, max_states, room,
+                        leaf_arr, twin, leaf_state, states, silenced, count, parent, via, table,
+                        src, env, dst, n_edges, edges, transitions, max_states, room,
                     )  # fmt: skip
                     if why != _FULL:
                         break
                     states = _enlarge(states, count, count + room)
                     parent = _enlarge(parent, count, count + room)
+                    silenced = _enlarge(silenced, count, count + room)
                     via = _enlarge(via, count, count + room)
                     if 2 * (count + room) > table.shape[0]:
                         size = table.shape[0]
