@@ -212,7 +212,8 @@ def _import_time_digests() -> tuple[str, str]:
     # (connectivity.linked, the task and place constants) into their machine code
     model = sorted(Path(str(codegen.__file__)).parent.glob("*.py"))
     code = _source_digest(llvmgen, engine, physics, *model)
-    return code[:16], _source_digest(statespace, *model)[:12]
+    # the explorer's binding (below) is part of its code too
+    return code[:16], _source_digest(statespace, Path(__file__), *model)[:12]
 
 
 # Read when the modules are imported, not when a kernel is first compiled: a source
@@ -409,9 +410,15 @@ _LOCK = threading.Lock()
 KERNEL_NAMES = frozenset({"expire", "merge", "turn", "heartbeat"})
 
 
-def _bind_loop(module: types.ModuleType, path: Path, loop: Any = None, name: str = "run") -> Any:
+def _bind_loop(
+    module: types.ModuleType,
+    path: Path,
+    loop: Any = None,
+    name: str = "run",
+    kernels: dict[str, Any] | None = None,
+) -> Any:
     """``loop`` (default :func:`engine.run`) compiled against this module's kernels,
-    cached beside it.
+    cached beside it.  ``kernels`` overrides the module's kernels by name.
 
     The loop's code object is rebound to the module's globals and its file name set
     to the generated file, so that numba keys its cache on that file (whose header
@@ -425,6 +432,7 @@ def _bind_loop(module: types.ModuleType, path: Path, loop: Any = None, name: str
     # a namespace of the loop's own: the rule's kernels, then the loop's helpers (two
     # loops bound to one rule module never see each other's helpers)
     namespace = dict(module.__dict__)
+    namespace.update(kernels or {})
     for key in loop.__code__.co_names:
         if key not in home:
             continue
@@ -655,7 +663,15 @@ def compile_explorer(profile: Profile, params: Params) -> Any:
                     path, f"# mrtm.reference_impl.statespace.successors bound to {kern.digest}\n"
                 )
             module = sys.modules[kern.digest]
+            # The intrinsics, not their compiled wrappers: a wrapper is called through
+            # numba's calling convention, every array's fields pushed (about 45 words
+            # for a turn), which cost as much as the short programs themselves; an
+            # intrinsic is emitted into the successor function, whose programs are
+            # small at the explorer's four robots at most.
+            inline = {
+                key: getattr(kern, key).py_func.__globals__[f"_{key}"] for key in KERNEL_NAMES
+            }
             found = _EXPLORERS[kern.digest] = _bind_loop(
-                module, path, statespace.successors, "successors"
+                module, path, statespace.successors, "successors", inline
             )
         return found

@@ -191,8 +191,8 @@ def switched(
     """``(signature, codegen)`` of an intrinsic that runs ``progs[k]`` for the case
     whose ``selector`` parameters equal the case's key (nothing, or zeros, otherwise).
 
-    Each program becomes one internal LLVM function, however many cases share it,
-    so a rule that ignores who merges is compiled once, not once per pair.
+    Each program is emitted once, however many cases share it, so a rule that
+    ignores who merges is compiled once, not once per pair.
     """
     if len(argtys) != len(names):
         raise TypeError(f"expected {len(names)} arguments, got {len(argtys)}")
@@ -200,37 +200,9 @@ def switched(
     sig = ret(*argtys)
 
     def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        module = builder.module
-        argll = [a.type for a in args]
         retll = ir.LiteralStructType([_I64] * len(returns)) if returns else ir.VoidType()
-        bodies = []
-        for k, prog in enumerate(progs):
-            fn = ir.Function(
-                module, ir.FunctionType(retll, argll), name=f"{builder.function.name}.body{k}"
-            )
-            fn.linkage = "internal"
-            if sum(1 for _, p in cases if p == k) > 1:
-                fn.attributes.add("noinline")
-            b = ir.IRBuilder(fn.append_basic_block("entry"))
-            em = _Emitter(context, b, names, signature.args, list(fn.args))
-            vals = em.run(prog)
-            out: dict[str, Any] = {}
-            for target, idx in prog.stores:
-                value, kind = vals[idx]
-                if target in returns:
-                    out[target] = em.convert(value, kind, "i")
-                else:
-                    em.store(target, value, kind)
-            if returns:
-                agg = ir.Constant(retll, ir.Undefined)
-                for pos, r in enumerate(returns):
-                    agg = b.insert_value(agg, out[r], pos)
-                b.ret(agg)
-            else:
-                b.ret_void()
-            bodies.append(fn)
-        em = _Emitter(context, builder, names, signature.args, args)
         slot = cgutils.alloca_once_value(builder, ir.Constant(retll, None)) if returns else None
+        em = _Emitter(context, builder, names, signature.args, args)
         done = builder.append_basic_block("cases.done")
         # key -> flat index: the selector values in a mixed radix that fits every key
         radix = [max((key[d] for key, _ in cases), default=0) + 1 for d in range(len(selector))]
@@ -238,16 +210,31 @@ def switched(
         for d, par in enumerate(selector):
             flat = builder.add(builder.mul(flat, ir.Constant(_I64, radix[d])), em.load(par, "i"))
         sw = builder.switch(flat, done)
+        # Each program is emitted once, in a block of the caller that its cases jump
+        # to: no copy per case, and no call (whose arguments, every array's fields,
+        # cost as much as a short program).
+        blocks = [builder.append_basic_block(f"body.{k}") for k in range(len(progs))]
         for key, k in cases:
             code = 0
             for d, v in enumerate(key):
                 code = code * radix[d] + v
-            blk = builder.append_basic_block(f"case.{code}")
-            sw.add_case(ir.Constant(_I64, code), blk)
-            with builder.goto_block(blk):
-                res = builder.call(bodies[k], list(args))
+            sw.add_case(ir.Constant(_I64, code), blocks[k])
+        for k, prog in enumerate(progs):
+            with builder.goto_block(blocks[k]):
+                body = _Emitter(context, builder, names, signature.args, args)
+                vals = body.run(prog)
+                out: dict[str, Any] = {}
+                for target, idx in prog.stores:
+                    value, kind = vals[idx]
+                    if target in returns:
+                        out[target] = body.convert(value, kind, "i")
+                    else:
+                        body.store(target, value, kind)
                 if slot is not None:
-                    builder.store(res, slot)
+                    agg = ir.Constant(retll, ir.Undefined)
+                    for pos, r in enumerate(returns):
+                        agg = builder.insert_value(agg, out[r], pos)
+                    builder.store(agg, slot)
                 builder.branch(done)
         builder.position_at_end(done)
         if slot is None:
