@@ -211,8 +211,8 @@ def _import_time_digests() -> tuple[str, str]:
     # every module of model/ too: the compiled loops freeze what they read from it
     # (connectivity.linked, the task and place constants) into their machine code
     model = sorted(Path(str(codegen.__file__)).parent.glob("*.py"))
-    code = _source_digest(llvmgen, engine, physics, *model)
-    # the explorer's binding (below) is part of its code too
+    # this file too: it binds the kernels into the loops (_intrinsics)
+    code = _source_digest(llvmgen, engine, physics, Path(__file__), *model)
     return code[:16], _source_digest(statespace, Path(__file__), *model)[:12]
 
 
@@ -408,6 +408,28 @@ _LOCK = threading.Lock()
 
 #: What a bound loop takes from the rule module rather than from its own home.
 KERNEL_NAMES = frozenset({"expire", "merge", "turn", "heartbeat"})
+
+
+def _intrinsics(rules: types.ModuleType, world: types.ModuleType) -> dict[str, Any]:
+    """The kernels as the intrinsics their wrappers call, for a loop to bind.
+
+    A compiled wrapper is called through numba's calling convention, every array's
+    fields pushed (about 45 words for a turn), which costs as much as a short program
+    itself, and each wrapper is one more function to compile; an intrinsic is
+    emitted into the loop, at its one call site."""
+    return {
+        "expire": rules._expire,
+        "merge": rules._merge,
+        "turn": world._turn,
+        "heartbeat": world._heartbeat,
+    }
+
+
+def _homes(kern: Kernels) -> tuple[types.ModuleType, types.ModuleType]:
+    """The rule module and the world module of ``kern``."""
+    rules = sys.modules[kern.digest]
+    world = sys.modules[kern.turn.py_func.__module__]
+    return rules, world
 
 
 def _bind_loop(
@@ -636,7 +658,7 @@ def compile_profile(profile: Profile, params: Params) -> Kernels:
                 rules.merge,
                 world.turn,
                 world.heartbeat,
-                _bind_loop(rules, path),
+                _bind_loop(rules, path, kernels=_intrinsics(rules, world)),
                 rules.__name__,
                 path,
             )
@@ -663,15 +685,7 @@ def compile_explorer(profile: Profile, params: Params) -> Any:
                     path, f"# mrtm.reference_impl.statespace.successors bound to {kern.digest}\n"
                 )
             module = sys.modules[kern.digest]
-            # The intrinsics, not their compiled wrappers: a wrapper is called through
-            # numba's calling convention, every array's fields pushed (about 45 words
-            # for a turn), which cost as much as the short programs themselves; an
-            # intrinsic is emitted into the successor function, whose programs are
-            # small at the explorer's four robots at most.
-            inline = {
-                key: getattr(kern, key).py_func.__globals__[f"_{key}"] for key in KERNEL_NAMES
-            }
             found = _EXPLORERS[kern.digest] = _bind_loop(
-                module, path, statespace.successors, "successors", inline
+                module, path, statespace.successors, "successors", _intrinsics(*_homes(kern))
             )
         return found

@@ -153,14 +153,15 @@ _CONFIGS = dict(
 )
 
 
-# Derandomized: each new (profile, robots, treasures) compiles its kernels (~3 s cold),
-# so the same four draws every run keep the default suite's time bounded; the slow
-# suite draws thirty, at random.
+# Each new (profile, robots, treasures) compiles its kernels (6-15 s cold), so the
+# default suite draws the authors' 5 robots and 5 treasures, whose kernels the
+# profile tests compile anyway, derandomized; the slow suite draws thirty of
+# everything, at random.
 @pytest.mark.untraced
 @settings(
     max_examples=4, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
 )
-@given(**_CONFIGS)
+@given(**{**_CONFIGS, "n": st.just(5), "t": st.just(5)})
 def test_engine_equals_model_generated(profile, n, t, rng, exp, seed):
     _generated(profile, n, t, rng, exp, seed)
 

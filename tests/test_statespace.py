@@ -149,9 +149,10 @@ def test_ctrl_c_keeps_what_was_found():
 def test_refuses_what_it_cannot_explore():
     with pytest.raises(ValueError, match="1 to 4 robots"):
         explore_space(PROFILES["sound"], _params(MAX_ROBOTS + 1, 1))
-    drain = _params(2, 1, alpha=0.01, gamma=0.02)
-    with pytest.raises(ValueError, match="unbounded"):
-        explore_space(PROFILES["sound"], drain, _rows(2), max_floats=8)
+    # the float table's overflow, on the pair's own kernels (a drain's would compile
+    # another world; its overflow is the interpreted test's below): the pair meets 4
+    with pytest.raises(ValueError, match="more than 3 distinct energies or distances"):
+        explore_space(PROFILES["sound"], _params(2, 1), _rows(2), max_floats=3)
 
 
 def test_cli_counts_and_reports_json(capsys):
