@@ -58,7 +58,12 @@ class _Emitter:
         self.builder = builder
         self.types = dict(zip(names, tys, strict=True))
         self.values = dict(zip(names, args, strict=True))
-        self.arrays: dict[str, Any] = {}
+        # One program is one basic block, so what is computed once serves the whole
+        # program: an array's shape and strides, an element's address (each element
+        # is loaded once and often stored back).  Building the IR, not compiling it,
+        # was most of a first compile's time in here.
+        self.arrays: dict[str, tuple[Any, Any, Any]] = {}
+        self.pointers: dict[tuple[str, tuple[str | int, ...]], tuple[Any, Any]] = {}
 
     def _scalar(self, name: str, kind: str) -> Any:
         ty = self.types[name]
@@ -72,26 +77,36 @@ class _Emitter:
         return self._scalar(part, "i")
 
     def _pointer(self, name: str, idx: tuple[str | int, ...]) -> tuple[Any, Any]:
+        found = self.pointers.get((name, idx))
+        if found is not None:
+            return found
         aryty = self.types[name]
         if not isinstance(aryty, types.Array) or aryty.ndim != len(idx):
             raise ValueError(f"{name} is not a {len(idx)}-d array")
-        ary = self.arrays.get(name)
-        if ary is None:
+        parts = self.arrays.get(name)
+        if parts is None:
             ary = self.context.make_array(aryty)(
                 self.context, self.builder, value=self.values[name]
             )
-            self.arrays[name] = ary
+            parts = (
+                ary.data,
+                cgutils.unpack_tuple(self.builder, ary.shape, aryty.ndim),
+                cgutils.unpack_tuple(self.builder, ary.strides, aryty.ndim),
+            )
+            self.arrays[name] = parts
+        data, shape, strides = parts
         ptr = cgutils.get_item_pointer2(
             self.context,
             self.builder,
-            data=ary.data,
-            shape=cgutils.unpack_tuple(self.builder, ary.shape, aryty.ndim),
-            strides=cgutils.unpack_tuple(self.builder, ary.strides, aryty.ndim),
+            data=data,
+            shape=shape,
+            strides=strides,
             layout=aryty.layout,
             inds=[self._index(p) for p in idx],
             wraparound=False,
             boundscheck=False,
         )
+        self.pointers[(name, idx)] = (ptr, aryty.dtype)
         return ptr, aryty.dtype
 
     def load(self, ref: str, kind: str) -> Any:
