@@ -140,12 +140,29 @@ def _run_both(monkeypatch, config, schedule=None, record_every=0):
 @pytest.mark.parametrize(
     "config, schedule, record_every",
     [
-        # chargers, deaths and expiry at a short threshold; poses recorded
-        (SimConfig(profile="authors", n_robots=6, expiration=15, iterations=500, seed=5,
-                   initial_energy=8.0), None, 50),
-        # expiry off, an imposed link schedule (its last row holds past its end)
-        (SimConfig(profile="sound", n_robots=4, expiration=None, iterations=300, seed=6),
-         [[(0, 1)], [(0, 1), (2, 3)], []], 0),
+        # chargers, deaths and expiry at a short threshold; poses recorded (6 robots
+        # and 2 treasures: the kernels of test_engine's charger queues, not compiled
+        # again for this test alone)
+        (
+            SimConfig(
+                profile="authors",
+                n_robots=6,
+                n_treasures=2,
+                expiration=15,
+                iterations=500,
+                seed=5,
+                initial_energy=8.0,
+            ),
+            None,
+            50,
+        ),
+        # expiry off, an imposed link schedule (its last row holds past its end); the
+        # authors' 5 robots, whose kernels the profile tests compile
+        (
+            SimConfig(profile="sound", expiration=None, iterations=300, seed=6),
+            [[(0, 1)], [(0, 1), (2, 3)], []],
+            0,
+        ),
     ],
     ids=["authors-expiry", "sound-imposed"],
 )
