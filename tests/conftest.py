@@ -204,3 +204,22 @@ def small_budgets(small_searches: None, monkeypatch: pytest.MonkeyPatch) -> None
 
 #: The depth of the bounded searches under ``small_searches``.
 SMALL_DEPTH = 2
+
+
+def warn_if_sigint_is_off() -> None:
+    """Say when this test process has SIGINT ignored or blocked: a child inherits it,
+    and mrtm rightly leaves an inherited ignore alone (``nohup``, a background job).
+    The usual cause is the run's own parent: a shell's background job (``&``) starts
+    with SIGINT ignored, and so does every pytest worker under it.  The Ctrl-C tests
+    start mrtm through ``tests/data/as_from_a_terminal.py`` for that reason."""
+    import signal
+    import warnings
+
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN or signal.SIGINT in (
+        signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    ):
+        warnings.warn(
+            "this test process has SIGINT ignored or blocked (inherited: a background job "
+            "or nohup started the run); the test starts mrtm with it reset",
+            stacklevel=2,
+        )

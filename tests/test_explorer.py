@@ -15,12 +15,12 @@ import subprocess
 import threading
 import urllib.error
 import urllib.request
-import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import pytest
+from conftest import warn_if_sigint_is_off
 
 from mrtm.cli import main
 from mrtm.model import ConfigError, Model, get_profile
@@ -311,16 +311,6 @@ def test_the_command_offers_every_checker_scenario() -> None:
     assert sorted(SCENARIO_NAMES) == sorted(SCENARIOS)
 
 
-def _warn_if_sigint_is_off() -> None:
-    """Say when this test process has SIGINT ignored or blocked (what a child inherits)."""
-    import signal
-
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN or signal.SIGINT in (
-        signal.pthread_sigmask(signal.SIG_BLOCK, [])
-    ):
-        warnings.warn("this test process has SIGINT ignored or blocked", stacklevel=2)
-
-
 def test_ctrl_c_stops_the_server_cleanly() -> None:
     import signal
     import sys
@@ -329,7 +319,7 @@ def test_ctrl_c_stops_the_server_cleanly() -> None:
     from pathlib import Path
 
     terminal = str(Path(__file__).parent / "data" / "as_from_a_terminal.py")
-    _warn_if_sigint_is_off()
+    warn_if_sigint_is_off()
     p = subprocess.Popen(
         [sys.executable, terminal, "explore", trace, "--no-browser", "--port", "0"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,

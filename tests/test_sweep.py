@@ -17,10 +17,10 @@ import socket
 import subprocess
 import sys
 import time
-import warnings
 from pathlib import Path
 
 import pytest
+from conftest import warn_if_sigint_is_off
 
 from mrtm.cli import main
 from mrtm.model import ConfigError
@@ -271,10 +271,7 @@ def test_ctrl_c_keeps_finished_trials_and_exits_130(tmp_path: Path, untraced_wor
     table = tmp_path / "i.parquet"
     big = ["--param", "profile=sound,authors", "--param", "expiration=50,100,off",
            "--trials", "2000", "--iterations", "200", "--workers", "1", "--batch", "1"]  # fmt: skip
-    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN or signal.SIGINT in (
-        signal.pthread_sigmask(signal.SIG_BLOCK, [])
-    ):
-        warnings.warn("this test process has SIGINT ignored or blocked", stacklevel=1)
+    warn_if_sigint_is_off()
     terminal = str(Path(__file__).parent / "data" / "as_from_a_terminal.py")
     run = subprocess.Popen(
         [sys.executable, terminal, "sweep", *big, "--out", str(table), "--no-plot"],
