@@ -400,6 +400,7 @@ class Kernels:
     run: Any
     digest: str
     path: Path
+    intrinsics: dict[str, Any]  # what a loop binds (:func:`_intrinsics`)
 
 
 _LOADED: dict[str, Kernels] = {}
@@ -416,20 +417,13 @@ def _intrinsics(rules: types.ModuleType, world: types.ModuleType) -> dict[str, A
     A compiled wrapper is called through numba's calling convention, every array's
     fields pushed (about 45 words for a turn), which costs as much as a short program
     itself, and each wrapper is one more function to compile; an intrinsic is
-    emitted into the loop, at its one call site."""
+    emitted into the loop at each of its call sites."""
     return {
         "expire": rules._expire,
         "merge": rules._merge,
         "turn": world._turn,
         "heartbeat": world._heartbeat,
     }
-
-
-def _homes(kern: Kernels) -> tuple[types.ModuleType, types.ModuleType]:
-    """The rule module and the world module of ``kern``."""
-    rules = sys.modules[kern.digest]
-    world = sys.modules[kern.turn.py_func.__module__]
-    return rules, world
 
 
 def _bind_loop(
@@ -653,14 +647,16 @@ def compile_profile(profile: Profile, params: Params) -> Kernels:
         if found is None:
             rules.turn, rules.heartbeat = world.turn, world.heartbeat
             path = Path(str(rules.__file__))
+            inline = _intrinsics(rules, world)
             found = Kernels(
                 rules.expire,
                 rules.merge,
                 world.turn,
                 world.heartbeat,
-                _bind_loop(rules, path, kernels=_intrinsics(rules, world)),
+                _bind_loop(rules, path, kernels=inline),
                 rules.__name__,
                 path,
+                inline,
             )
             _LOADED[rules.__name__] = found
         _BY_RULE[key] = found
@@ -686,6 +682,6 @@ def compile_explorer(profile: Profile, params: Params) -> Any:
                 )
             module = sys.modules[kern.digest]
             found = _EXPLORERS[kern.digest] = _bind_loop(
-                module, path, statespace.successors, "successors", _intrinsics(*_homes(kern))
+                module, path, statespace.successors, "successors", kern.intrinsics
             )
         return found

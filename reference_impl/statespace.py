@@ -494,6 +494,17 @@ def _twins(n, lo, hi, states, table, twin):  # type: ignore[no-untyped-def]
             twin[r - lo] = t - lo
 
 
+@njit(cache=True, inline="always")
+def _build(succ, t, leaves, f, quiet, s_off, n):  # type: ignore[no-untyped-def]
+    """``succ[t]``: leaf ``f`` with the silence flags of ``quiet`` stamped on (a
+    twin's leaves lack the row's own silence)."""
+    for c in range(succ.shape[1]):
+        succ[t, c] = leaves[f, c]
+    for k in range(n):
+        if (quiet >> k) & 1:
+            succ[t, s_off + 5 * k] = 1
+
+
 @njit(cache=True)
 def _insert(  # type: ignore[no-untyped-def]
     n, base, lo, hi, max_silent, pair_a, pair_b, link_masks, leaves, leaf_ok, leaf_arr,
@@ -531,7 +542,7 @@ def _insert(  # type: ignore[no-untyped-def]
     codes = np.empty(room, np.int64)
     kinds = np.empty(room, np.int64)  # _LEAF, _MEMO or _BUILT
     refs = np.empty(room, np.int64)  # the leaf (flat index) a successor comes from
-    quiets = np.empty(room, np.int64)
+    quiets = np.empty(room, np.int64)  # its silence; for _MEMO a single robot's bit
     words = states.view(np.int64)
     flat = words.reshape(-1)
     mask = np.uint64(table.shape[0] - 1)
@@ -594,11 +605,7 @@ def _insert(  # type: ignore[no-untyped-def]
                         kinds[nt] = _MEMO  # an unsilenced leaf, one robot silent
                     else:
                         kinds[nt] = _BUILT
-                        for c in range(wp):
-                            succ[nt, c] = flat_leaves[f, c]
-                        for k in range(n):  # a twin's leaves lack the row's own silence
-                            if (quiet >> k) & 1:
-                                succ[nt, s_off + 5 * k] = 1
+                        _build(succ, nt, flat_leaves, f, quiet, s_off, n)
                         h = _hash(sw, nt)
                         hashes[nt] = h
                         _prefetch(table, h & mask)
@@ -632,9 +639,7 @@ def _insert(  # type: ignore[no-untyped-def]
                         dst[n_edges] = idx
                         n_edges += 1
                     continue
-                for c in range(wp):  # first sight of this pair: built and looked up
-                    succ[t, c] = flat_leaves[f, c]
-                succ[t, s_off + 5 * k] = 1
+                _build(succ, t, flat_leaves, f, q, s_off, n)  # first sight: looked up
                 hashes[t] = _hash(sw, t)
             h = hashes[t]
             if kind == _LEAF:  # (two calls: an array variable assigned is counted)
